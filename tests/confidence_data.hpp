@@ -71,7 +71,13 @@ inline std::vector<Frame> to_frames(const Motion& m) {
 ///      the clip -- the rig artefact of CMU 01_01 / 13_18 (whole clip);
 ///  (3) a joint that moves elsewhere in the clip repeating exactly the same rotation for
 ///      at least 32 native frames while other joints move -- the capture solver holding a
-///      joint over a gap (a frozen joint in the data).
+///      joint over a gap (a frozen joint in the data);
+///  (4) a roll moved along a limb: the joint above a hinge (shoulder, hip) rolls about its
+///      own bone by more than 10 degrees in one native frame (1200 deg/s) while the limb's
+///      end (hand, foot) turns less than a quarter of that in the world -- the solver
+///      trading the upper arm's roll against the wrist's over a nearly straight elbow (the
+///      roll is unobservable there); a body rolling the upper arm turns the hand with it.
+///      Window as in (1).
 /// The joint and its descendants are marked.
 inline std::vector<std::vector<bool>> defect_mask(const Motion& native, const Motion& r30) {
   const Skeleton& s = native.skeleton;
@@ -105,6 +111,24 @@ inline std::vector<std::vector<bool>> defect_mask(const Motion& native, const Mo
     for (int t = 0; t < T; ++t)
       if (limit_coordinates(l, native.frames[static_cast<std::size_t>(t)].local_rotations[static_cast<std::size_t>(j)]).x < -0.5236f) ++bad;
     if (bad > 0.2 * T) mark(j, -1.0, 1e30);
+  }
+  {
+    std::vector<GlobalPose> g(static_cast<std::size_t>(T));
+    for (int t = 0; t < T; ++t) forward_kinematics(s, native.frames[static_cast<std::size_t>(t)], g[static_cast<std::size_t>(t)]);
+    for (int j = 0; j < n; ++j)
+      for (int h : s.children(j)) {
+        if (ref.limit(h).kind != LimitKind::hinge) continue;
+        const glm::vec3 axis = ref.limit(j).axis;
+        for (int e : s.children(h))
+          for (int t = 1; t < T; ++t) {
+            const auto tu = static_cast<std::size_t>(t);
+            const glm::quat d = glm::conjugate(native.frames[tu - 1].local_rotations[static_cast<std::size_t>(j)]) *
+                                native.frames[tu].local_rotations[static_cast<std::size_t>(j)];
+            const float roll = std::fabs(math::twist_angle(d, axis));
+            const float end = math::geodesic_angle(g[tu - 1].rotations[static_cast<std::size_t>(e)], g[tu].rotations[static_cast<std::size_t>(e)]);
+            if (roll > 0.1745f && end < 0.25f * roll) mark(j, (t - 1) * dt - 2.0 / 30.0, t * dt + 0.2 + 3.0 / 30.0);
+          }
+      }
   }
   std::vector<bool> others(static_cast<std::size_t>(T), false);
   std::vector<int> movers(static_cast<std::size_t>(T), 0);

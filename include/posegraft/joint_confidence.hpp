@@ -17,7 +17,9 @@
 //                    frames while the body moves), a FLIP (a single step of 120 degrees or
 //                    more, held until the step back, or for jump_latch_max_s), and
 //                    optionally the speed of the measured joint position (m/s). A firing
-//                    continuity cue holds the joint low for `continuity_hold_s`.
+//                    continuity cue holds the joint low for `continuity_hold_s`. The step
+//                    that ENDS a fault already seen (out of a frozen run, undoing a recorded
+//                    flip) is a resumption: it neither fires nor holds (resume_after_faults).
 //   2. range of motion: score = Limits::violation_rad(j, q_t) (radians outside the limits).
 //   3. interference: capsule body (body_model.hpp); score = penetration depth (m) blamed on
 //                    j. Blame: limb vs trunk -> the limb's bone owner; limb vs limb -> the
@@ -169,6 +171,14 @@ struct ConfidenceConfig {
   /// those holds are flagged too (docs/confidence.md).
   int frozen_frames = 6;
   float frozen_epsilon_rad = 1e-6f;
+  /// Resumption (on by default): the step that ends a fault the cue has seen -- the step
+  /// out of a frozen run, the step that undoes a recorded flip (also after the latch
+  /// expired) -- neither fires nor holds, and ends a running hold. Off, such a step fired
+  /// and held the joint low for continuity_hold_s on the tracker's first good frames
+  /// again (and the undo of a flip longer than jump_latch_max_s latched as a new flip):
+  /// on the faults injected into the shared CMU clips, most of the continuity cue's flags
+  /// outside the faults (docs/confidence.md, "Continuity at 30 fps").
+  bool resume_after_faults = true;
   /// Per-joint multiplier of speed_max / accel_max (default 1).
   std::array<float, kMaxJoints> continuity_scale;
   /// Turns the continuity cue off (score 0, never fires; for ablations, docs/evaluation.md).
@@ -268,6 +278,11 @@ class JointConfidence {
   std::array<float, kMaxJoints> latch_step_rad_{};  ///< size of the flip being held (0 = none)
   std::array<double, kMaxJoints> latch_until_s_{};
   std::array<glm::quat, kMaxJoints> latch_from_{};  ///< rotation before the flip
+  std::array<glm::quat, kMaxJoints> flip_step_{};   ///< the last flip's step, conj(q_before) q_after
+  std::array<float, kMaxJoints> flip_rad_{};        ///< its angle (0 = no flip recorded)
+  std::array<bool, kMaxJoints> frozen_active_{};    ///< the frozen rule fired in the previous frame
+  std::array<int, kMaxJoints> continuity_run_{};    ///< consecutive frames low by continuity
+  std::array<bool, kMaxJoints> resumed_{};          ///< this frame's step was a resumption
   std::array<glm::vec3, kMaxJoints> prev_velocity_{};
   std::array<bool, kMaxJoints> have_prev_position_{};
   std::array<glm::vec3, kMaxJoints> prev_position_{};
@@ -380,6 +395,10 @@ void JointConfidence<Limits>::reset() noexcept {
   reversals_.fill(0);
   latch_step_rad_.fill(0.f);
   latch_until_s_.fill(-1e300);
+  flip_rad_.fill(0.f);
+  frozen_active_.fill(false);
+  continuity_run_.fill(0);
+  resumed_.fill(false);
   ever_moved_.fill(false);
   still_frames_.fill(0);
   continuity_until_s_.fill(-1e300);
@@ -436,6 +455,9 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
       have_prev_position_[ju] = false;
       reversals_[ju] = 0;
       latch_step_rad_[ju] = 0.f;
+      flip_rad_[ju] = 0.f;
+      frozen_active_[ju] = false;
+      continuity_run_[ju] = 0;
       still_frames_[ju] = 0;
       range_active_[ju] = false;
       interference_active_[ju] = false;
@@ -451,39 +473,62 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     // continuity
     float cont = 0.f;
     if (have_prev_[ju] && judge_time) {
-      const glm::vec3 w = detail_confidence::rotation_vector(glm::conjugate(prev_rotation_[ju]) * q) / static_cast<float>(dt);
+      const glm::quat d = glm::conjugate(prev_rotation_[ju]) * q;  // this frame's step, in the bone's frame
+      const glm::vec3 w = detail_confidence::rotation_vector(d) / static_cast<float>(dt);
       const float speed = glm::length(w);
-      const float scale = c.continuity_scale[ju] > 0.f ? c.continuity_scale[ju] : 1.f;
-      cont = have_velocity_[ju] ? 0.f : speed / (c.speed_max_rad_s * scale);
-      if (have_velocity_[ju]) {
-        const double mean_dt = 0.5 * (dt + prev_dt_s_);
-        const glm::vec3& w0 = prev_velocity_[ju];
-        const float accel = glm::length(w - w0) / static_cast<float>(mean_dt);
-        cont = std::max(cont, accel / (c.accel_max_rad_s2 * scale));
-        // a high speed counts when it was reached suddenly (a jump), not when a fast
-        // swing got there smoothly (dance, kicks)
-        if (accel >= c.speed_accel_min_rad_s2 * scale) cont = std::max(cont, speed / (c.speed_max_rad_s * scale));
-        const float vmin = c.jitter_speed_min_rad_s * scale;
-        const bool reversal = speed > vmin && glm::length(w0) > vmin && glm::dot(w, w0) < 0.f;
-        reversals_[ju] = reversal ? reversals_[ju] + 1 : 0;
-        if (c.jitter_reversals > 0 && reversals_[ju] >= c.jitter_reversals) cont = std::max(cont, 1.f);
-      } else {
-        reversals_[ju] = 0;
-      }
-      prev_velocity_[ju] = w;
-      have_velocity_[ju] = true;
-      // flips: held until the step back (or the latch's time limit)
       const float step = speed * static_cast<float>(dt);
-      if (latch_step_rad_[ju] > 0.f &&
-          (step >= 0.5f * latch_step_rad_[ju] || now >= latch_until_s_[ju] ||
-           math::geodesic_angle(q, latch_from_[ju]) < 0.5f * latch_step_rad_[ju])) {
-        latch_step_rad_[ju] = 0.f;  // released (flipped back, or back where it was); this frame's step still counts
-      } else if (c.jump_latch_rad > 0.f && step >= c.jump_latch_rad) {
-        latch_step_rad_[ju] = step;
-        latch_from_[ju] = prev_rotation_[ju];
-        latch_until_s_[ju] = now + static_cast<double>(c.jump_latch_max_s);
+      const float scale = c.continuity_scale[ju] > 0.f ? c.continuity_scale[ju] : 1.f;
+      // RESUMPTION: the step that ends a fault the cue has already seen is the tracker
+      // coming back, not a new jump -- (a) the step out of a frozen run (the stale value
+      // is replaced by the current one), (b) the step that undoes a recorded flip (its
+      // composition with the flip's step is within half the flip of no rotation; checked
+      // also after the latch expired, so the undo of a long flip is not a new flip).
+      // Such a step does not fire, ends any hold, and restarts the derivative chain (the
+      // velocity across the step is the fault's, not the motion's).
+      bool& resumed = resumed_[ju];
+      resumed = c.resume_after_faults && step >= c.frozen_epsilon_rad && frozen_active_[ju];
+      if (c.resume_after_faults && flip_rad_[ju] > 0.f && step >= 0.5f * flip_rad_[ju] &&
+          math::angle(d * flip_step_[ju]) < 0.5f * flip_rad_[ju]) {
+        resumed = true;
+        flip_rad_[ju] = 0.f;
       }
-      if (latch_step_rad_[ju] > 0.f) cont = std::max(cont, 1.f);
+      if (resumed) {
+        latch_step_rad_[ju] = 0.f;
+        reversals_[ju] = 0;
+        have_velocity_[ju] = false;
+      } else {
+        cont = have_velocity_[ju] ? 0.f : speed / (c.speed_max_rad_s * scale);
+        if (have_velocity_[ju]) {
+          const double mean_dt = 0.5 * (dt + prev_dt_s_);
+          const glm::vec3& w0 = prev_velocity_[ju];
+          const float accel = glm::length(w - w0) / static_cast<float>(mean_dt);
+          cont = std::max(cont, accel / (c.accel_max_rad_s2 * scale));
+          // a high speed counts when it was reached suddenly (a jump), not when a fast
+          // swing got there smoothly (dance, kicks)
+          if (accel >= c.speed_accel_min_rad_s2 * scale) cont = std::max(cont, speed / (c.speed_max_rad_s * scale));
+          const float vmin = c.jitter_speed_min_rad_s * scale;
+          const bool reversal = speed > vmin && glm::length(w0) > vmin && glm::dot(w, w0) < 0.f;
+          reversals_[ju] = reversal ? reversals_[ju] + 1 : 0;
+          if (c.jitter_reversals > 0 && reversals_[ju] >= c.jitter_reversals) cont = std::max(cont, 1.f);
+        } else {
+          reversals_[ju] = 0;
+        }
+        prev_velocity_[ju] = w;
+        have_velocity_[ju] = true;
+        // flips: held until the step back (or the latch's time limit)
+        if (latch_step_rad_[ju] > 0.f &&
+            (step >= 0.5f * latch_step_rad_[ju] || now >= latch_until_s_[ju] ||
+             math::geodesic_angle(q, latch_from_[ju]) < 0.5f * latch_step_rad_[ju])) {
+          latch_step_rad_[ju] = 0.f;  // released (flipped back, or back where it was); this frame's step still counts
+        } else if (c.jump_latch_rad > 0.f && step >= c.jump_latch_rad) {
+          latch_step_rad_[ju] = step;
+          latch_from_[ju] = prev_rotation_[ju];
+          latch_until_s_[ju] = now + static_cast<double>(c.jump_latch_max_s);
+          flip_step_[ju] = d;
+          flip_rad_[ju] = step;
+        }
+        if (latch_step_rad_[ju] > 0.f) cont = std::max(cont, 1.f);
+      }
       // frozen: exact repeats after the joint has been seen moving (judged below, once
       // the whole frame is known: a frame where nothing moves is a still scene)
       if (step < c.frozen_epsilon_rad) {
@@ -533,10 +578,17 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     const auto ju = static_cast<std::size_t>(j);
     if (out.label[ju] == Label::missing || !evaluated_[ju]) continue;
     float& cont = out.continuity[ju];
-    if (c.frozen_frames > 0 && any_moving && ever_moved_[ju] && still_frames_[ju] + 1 >= c.frozen_frames) cont = std::max(cont, 1.f);
+    frozen_active_[ju] = c.frozen_frames > 0 && any_moving && ever_moved_[ju] && still_frames_[ju] + 1 >= c.frozen_frames;
+    if (frozen_active_[ju]) cont = std::max(cont, 1.f);
     if (!c.continuity_enabled) cont = 0.f;
     if (cont >= 1.f) continuity_until_s_[ju] = now + static_cast<double>(c.continuity_hold_s);
-    const bool cont_fire = cont >= 1.f || now < continuity_until_s_[ju] - 1e-9;
+    // a resumption ends the hold, but a low label lasts at least release_frames frames
+    // (no flicker, as for the other cues' hysteresis)
+    if (resumed_[ju] && continuity_run_[ju] >= c.release_frames) continuity_until_s_[ju] = -1e300;
+    resumed_[ju] = false;
+    const bool cont_fire = cont >= 1.f || now < continuity_until_s_[ju] - 1e-9 ||
+                           (continuity_run_[ju] > 0 && continuity_run_[ju] < c.release_frames);
+    continuity_run_[ju] = cont_fire ? continuity_run_[ju] + 1 : 0;
     if (sensor_low_[ju]) {
       out.label[ju] = Label::low;
       out.decided_by[ju] = Cue::sensor;
