@@ -383,6 +383,43 @@ TEST_CASE("Frozen: a limb that stops while the body moves; a still scene is not 
   }
 }
 
+TEST_CASE("Resumption: the step that ends a long flip or a freeze neither fires nor holds", "[confidence][continuity]") {
+  for (const Skeleton& s : all_skeletons()) {
+    INFO(s.name());
+    const std::vector<eval::Limb> limbs = eval::find_limbs(s);
+    const LimitTable limits = LimitTable::defaults_for(s);
+    const int el = limb_of(limbs, false, true)->hinge;
+    const auto ue = static_cast<std::size_t>(el);
+    // a 170-degree twist flip of the elbow for 1 s (longer than the 0.5 s latch), then undone
+    std::vector<Frame> flip = to_frames(synthetic_motion(s, 120));
+    for (std::size_t t = 30; t < 60; ++t)
+      flip[t].pose.local_rotations[ue] = math::normalize_or_identity(flip[t].pose.local_rotations[ue] * math::from_axis_angle(limits.limit(el).axis, 170.f * kDeg));
+    ConfidenceConfig off;
+    off.resume_after_faults = false;
+    off.range_of_motion_enabled = false;  // continuity alone
+    ConfidenceConfig on = off;
+    on.resume_after_faults = true;
+    JointConfidence<> with(s, limits, on), without(s, limits, off);
+    const std::vector<ConfidenceLabels> a = run(with, flip), b = run(without, flip);
+    check_flagged(s, a[30], el, Cue::continuity);  // the flip itself
+    for (std::size_t t = 60; t < 120; ++t) CHECK(a[t].label[ue] == Label::confident);  // back: confident from the undo on
+    CHECK(b[60].label[ue] == Label::low);  // without the rule the undo latched as a new flip
+    CHECK(b[70].label[ue] == Label::low);
+    // a frozen elbow for 20 frames, then tracked again
+    std::vector<Frame> frozen = to_frames(synthetic_motion(s, 120));
+    for (std::size_t t = 31; t < 50; ++t) frozen[t].pose.local_rotations[ue] = frozen[30].pose.local_rotations[ue];
+    const std::vector<ConfidenceLabels> f = run(with, frozen), g = run(without, frozen);
+    check_flagged(s, f[45], el, Cue::continuity);
+    for (std::size_t t = 50; t < 120; ++t) CHECK(f[t].label[ue] == Label::confident);
+    CHECK(g[52].label[ue] == Label::low);  // without the rule the hold outlasted the freeze
+    // the mirror image behaves the same
+    const int er = s.mirror(el);
+    const std::vector<ConfidenceLabels> m = run(with, mirrored(s, flip));
+    check_flagged(s, m[30], er, Cue::continuity);
+    for (std::size_t t = 60; t < 120; ++t) CHECK(m[t].label[static_cast<std::size_t>(er)] == Label::confident);
+  }
+}
+
 TEST_CASE("Joints without data are not evaluated (CMU fingers and eyes, or by mask)", "[confidence]") {
   const Skeleton s = cmu_skeleton();
   JointConfidence<> jc(s, LimitTable::defaults_for(s));
