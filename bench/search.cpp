@@ -214,6 +214,30 @@ class BestFirstBoxTree {
   BoxTreeSearch tree_;
 };
 
+// The default tree with another box storage (BoxTreeSearch::BoxCodes), to measure
+// what the codes buy.
+template <BoxTreeSearch::BoxCodes kCodes, bool kByteRows = false>
+class CodedBoxTree {
+ public:
+  explicit CodedBoxTree(const PoseDatabase& db) : tree_(db, options()) {}
+  static BoxTreeSearch::Options options() {
+    BoxTreeSearch::Options o;
+    o.box_codes = kCodes;
+    o.byte_rows = kByteRows;
+    return o;
+  }
+  const char* name() const noexcept {
+    return kCodes == BoxTreeSearch::BoxCodes::float32 ? "box_tree_float" : kCodes == BoxTreeSearch::BoxCodes::uint16 ? "box_tree_u16" : "box_tree_u8_boxes";
+  }
+  std::size_t memory_bytes() const noexcept { return tree_.memory_bytes(); }
+  using Scratch = BoxTreeSearch::Scratch;
+  void search(const SearchQuery& q, TopK& out, Scratch& s) const noexcept { tree_.search(q, out, s); }
+  operator const BoxTreeSearch&() const noexcept { return tree_; }
+
+ private:
+  BoxTreeSearch tree_;
+};
+
 struct QueryCase {
   Pose input;
   std::array<bool, kMaxJoints> confident{};
@@ -285,6 +309,7 @@ MethodResult run_method(const std::string& method, const PoseDatabase& db, const
         solver = trial;
         r.stats.rows += one.rows;
         r.stats.boxes += one.boxes;
+        r.stats.row_bounds += one.row_bounds;
         r.per_query.push_back(one);
       }
     }
@@ -319,17 +344,17 @@ void report(const MethodResult& m, const MethodResult& reference, const PoseData
     std::printf(
         "{\"method\":\"%s\",\"search\":\"%s\",\"poses\":%d,\"queries\":%d,\"median_us\":%.2f,\"p99_us\":%.2f,\"mean_us\":%.2f,"
         "\"first_query_median_us\":%.2f,\"recall_at_1\":%.4f,\"build_ms\":%.1f,\"memory_bytes\":%zu,\"database_bytes\":%zu,"
-        "\"rows_per_query\":%.1f,\"boxes_per_query\":%.1f,\"feature_floats\":%d,\"wall_median_us\":%.2f,\"wall_p99_us\":%.2f}\n",
+        "\"rows_per_query\":%.1f,\"boxes_per_query\":%.1f,\"row_bounds_per_query\":%.1f,\"feature_floats\":%d,\"wall_median_us\":%.2f,\"wall_p99_us\":%.2f}\n",
         m.method.c_str(), m.search.c_str(), db.sample_count(), static_cast<int>(q), percentile(m.times_us, 0.5),
         percentile(m.times_us, 0.99), mean, percentile(m.first_us, 0.5), recall, m.build_ms, m.memory_bytes, db.memory_bytes(),
-        static_cast<double>(m.stats.rows) / q, static_cast<double>(m.stats.boxes) / q, db.feature_dimension(),
-        percentile(m.wall_us, 0.5), percentile(m.wall_us, 0.99));
+        static_cast<double>(m.stats.rows) / q, static_cast<double>(m.stats.boxes) / q, static_cast<double>(m.stats.row_bounds) / q,
+        db.feature_dimension(), percentile(m.wall_us, 0.5), percentile(m.wall_us, 0.99));
   } else {
-    std::printf("%-21s median %8.1f us  p99 %8.1f us  first %8.1f us  (wall %8.1f / %8.1f)  recall@1 %.4f  build %7.1f ms  index %6.1f MB  rows/q %8.1f  boxes/q %7.1f\n",
+    std::printf("%-21s median %8.1f us  p99 %8.1f us  first %8.1f us  (wall %8.1f / %8.1f)  recall@1 %.4f  build %7.1f ms  index %6.1f MB  rows/q %8.1f  boxes/q %7.1f  row bounds/q %7.1f\n",
                 m.method.c_str(), percentile(m.times_us, 0.5), percentile(m.times_us, 0.99), percentile(m.first_us, 0.5),
                 percentile(m.wall_us, 0.5), percentile(m.wall_us, 0.99),
                 recall, m.build_ms, static_cast<double>(m.memory_bytes) / 1e6, static_cast<double>(m.stats.rows) / q,
-                static_cast<double>(m.stats.boxes) / q);
+                static_cast<double>(m.stats.boxes) / q, static_cast<double>(m.stats.row_bounds) / q);
   }
   std::fflush(stdout);
 }
@@ -433,6 +458,9 @@ int main(int argc, char** argv) {
     else if (m == "default") report(run_method<BoxTreeSearch>("default", db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "box_tree_depth_first") report(run_method<DepthFirstBoxTree>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "box_tree_best_first") report(run_method<BestFirstBoxTree>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
+    else if (m == "box_tree_float") report(run_method<CodedBoxTree<BoxTreeSearch::BoxCodes::float32>>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
+    else if (m == "box_tree_u16") report(run_method<CodedBoxTree<BoxTreeSearch::BoxCodes::uint16>>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
+    else if (m == "box_tree_u8_boxes") report(run_method<CodedBoxTree<BoxTreeSearch::BoxCodes::uint8>>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "run_boxes") report(run_method<RunBoxSearch>("run_boxes", db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "flann_seeded") report(run_method<FlannSeededBoxTreeSearch>("flann_seeded", db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "flann_pca_candidates") report(run_method<FlannCandidateSearch>("flann_pca_candidates", db, cases, previous, false, args.repeat), reference, db, args.json);

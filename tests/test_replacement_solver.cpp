@@ -11,7 +11,10 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <atomic>
+#include <cmath>
+#include <cstdint>
 #include <limits>
 #include <cstdlib>
 #include <memory>
@@ -242,15 +245,21 @@ TEST_CASE("Default search over several leaf sizes, splits, branchings and traver
   std::mt19937 rng(5);
   RandomQuery r;
   ReplacementResult expected, got;
-  for (int leaf : {1, 5, 16, 64}) {
+  using Codes = BoxTreeSearch::BoxCodes;
+  for (int variant = 0; variant < 16; ++variant) {
+    const int leaf = variant % 4 == 0 ? 1 : (variant % 4 == 1 ? 5 : (variant % 4 == 2 ? 16 : 64));
     BoxTreeSearch::Options o;
     o.leaf_size = leaf;
     o.split = leaf == 16 ? BoxTreeSearch::Split::widest_dimension : BoxTreeSearch::Split::far_pair;
     o.branching = leaf == 1 ? 2 : (leaf == 5 ? 16 : 8);
     o.best_first_always = leaf == 64;
+    // every box storage, byte rows on and off
+    o.box_codes = variant / 4 == 0 ? Codes::float32 : (variant / 4 == 1 ? Codes::uint16 : Codes::uint8);
+    o.byte_rows = variant / 4 == 3;
+    INFO("leaf " << leaf << ", variant " << variant);
     ReplacementSolver<BoxTreeSearch> solver(d.db, std::make_shared<const BoxTreeSearch>(d.db, o));
     int mismatches = 0;
-    for (int i = 0; i < (kSanitized ? 30 : 150); ++i) {
+    for (int i = 0; i < (kSanitized ? 20 : 100); ++i) {
       make_query(rng, r);
       if (i % 2) solver.reset();  // cold starts: best-first
       reference.solve(r.query, expected);
@@ -259,6 +268,102 @@ TEST_CASE("Default search over several leaf sizes, splits, branchings and traver
         if (expected.matches[static_cast<std::size_t>(k)].sample != got.matches[static_cast<std::size_t>(k)].sample) ++mismatches;
     }
     CHECK(mismatches == 0);
+  }
+}
+
+TEST_CASE("Box and byte-row lower bounds never exceed a sample's distance (every box storage)", "[solver][kernel]") {
+  // The exactness argument of detail/search.hpp, checked directly: for every sample
+  // and every node above it, the bound the search prunes with is <= the distance the
+  // brute force computes (strictly below for the coded bounds, which keep a margin).
+  const Data& d = data();
+  const int n = d.db.sample_count(), stride = d.db.feature_stride();
+  ReplacementSolver<BruteForceSearch> reference(d.db);
+  using Codes = BoxTreeSearch::BoxCodes;
+  std::mt19937 rng(21);
+  RandomQuery r;
+  ReplacementResult res;
+  std::vector<float> box, row;
+  std::vector<float> target(static_cast<std::size_t>(stride)), weight(target);
+  std::uniform_real_distribution<float> u(0.f, 1.f);
+  for (Codes codes : {Codes::float32, Codes::uint16, Codes::uint8}) {
+    BoxTreeSearch::Options o;
+    o.box_codes = codes;
+    o.leaf_size = codes == Codes::uint16 ? 1 : 8;  // leaves of one row: bounds meet distances
+    const BoxTreeSearch tree(d.db, o);
+    long long above = 0, equal_coded = 0, checked = 0;
+    for (int i = 0; i < (kSanitized ? 4 : 24); ++i) {
+      if (i % 2 == 0) {  // a real query
+        make_query(rng, r);
+        reference.solve(r.query, res);
+        std::copy(reference.last_target(), reference.last_target() + stride, target.begin());
+        std::copy(reference.last_weight(), reference.last_weight() + stride, weight.begin());
+      } else {  // adversarial: targets beyond the data's range, weights from 1e-6 to 1e3
+        for (int k = 0; k < stride; ++k) {
+          const auto ku = static_cast<std::size_t>(k);
+          target[ku] = k < d.db.feature_dimension() ? 3.f * u(rng) - 1.5f : 0.f;
+          weight[ku] = k < d.db.feature_dimension() && rng() % 7 != 0 ? std::pow(10.f, 9.f * u(rng) - 6.f) : 0.f;
+        }
+      }
+      SearchQuery q;
+      q.target = target.data();
+      q.weight = weight.data();
+      tree.sample_bounds(q, box, row);
+      const float inf = std::numeric_limits<float>::infinity();
+      for (int s = 0; s < n; ++s) {
+        const float dist = detail::weighted_distance(d.db.feature_row(s), target.data(), weight.data(), stride, inf);
+        const auto su = static_cast<std::size_t>(s);
+        ++checked;
+        if (box[su] > dist || row[su] > dist) ++above;
+        if (codes != Codes::float32 && dist > 0.f && (box[su] >= dist || row[su] >= dist)) ++equal_coded;
+      }
+    }
+    INFO("box storage " << static_cast<int>(codes));
+    CHECK(checked == (kSanitized ? 4 : 24) * static_cast<long long>(n));
+    CHECK(above == 0);
+    CHECK(equal_coded == 0);
+  }
+}
+
+TEST_CASE("Byte-code kernels: every implementation gives the same bits", "[solver][kernel]") {
+  std::mt19937 rng(98);
+  for (int stride : {16, 24, 48, 144, 152}) {
+    const int padded = (stride + 15) / 16 * 16;
+    std::vector<std::uint8_t> box(static_cast<std::size_t>(2 * padded)), row(static_cast<std::size_t>(padded));
+    for (int rep = 0; rep < 300; ++rep) {
+      detail::ByteCodeQuery q;
+      for (int k = 0; k < padded; ++k) {
+        const auto ku = static_cast<std::size_t>(k);
+        const int lo = static_cast<int>(rng() % 256), hi = std::min(255, lo + static_cast<int>(rng() % 64));
+        box[static_cast<std::size_t>(2 * (k / 16 * 16) + k % 16)] = static_cast<std::uint8_t>(k < stride ? lo : 0);
+        box[static_cast<std::size_t>(2 * (k / 16 * 16) + 16 + k % 16)] = static_cast<std::uint8_t>(k < stride ? hi : 0);
+        row[ku] = static_cast<std::uint8_t>(k < stride ? rng() % 256 : 0);
+        const int t = static_cast<int>(rng() % 256);
+        q.t_ceil[k] = static_cast<std::uint8_t>(t);
+        q.t_floor[k] = static_cast<std::uint8_t>(std::max(0, t - static_cast<int>(rng() % 2)));
+        q.t_floor_1[k] = static_cast<std::uint8_t>(std::max(0, q.t_floor[k] - 1));
+        // the largest integer weight prepare_bytes may give for this stride (sums fit 31 bits)
+        q.w[k] = static_cast<std::int16_t>(k < stride && rng() % 5 != 0 ? rng() % (2147483647u / (16u * 181u * 181u * static_cast<unsigned>(padded / 16)) + 1u) : 0);
+      }
+      q.scale = 1e-6f * static_cast<float>(1 + rng() % 1000);
+      const float inf = std::numeric_limits<float>::infinity();
+      const float b = detail::byte_box_lower_bound_portable(box.data(), q, stride, inf);
+      const float rb = detail::byte_row_lower_bound_portable(row.data(), q, q.t_floor_1, stride, inf);
+      CHECK(detail::byte_box_lower_bound_generic(box.data(), q, stride, inf) == b);
+      CHECK(detail::byte_box_lower_bound(box.data(), q, stride, inf) == b);
+      CHECK(detail::byte_row_lower_bound_generic(row.data(), q, q.t_floor_1, stride, inf) == rb);
+      CHECK(detail::byte_row_lower_bound(row.data(), q, q.t_floor_1, stride, inf) == rb);
+      // early exit: the same partial sum everywhere, above the bound, or the full value
+      const float e = detail::byte_box_lower_bound_portable(box.data(), q, stride, 0.3f * b);
+      CHECK((e == b || e > 0.3f * b));
+      CHECK(detail::byte_box_lower_bound(box.data(), q, stride, 0.3f * b) == e);
+#ifdef POSEGRAFT_AVX2_DISPATCH
+      if (detail::cpu_has_avx2()) {
+        CHECK(detail::byte_box_lower_bound_avx2(box.data(), q, stride, inf) == b);
+        CHECK(detail::byte_row_lower_bound_avx2(row.data(), q, q.t_floor_1, stride, inf) == rb);
+        CHECK(detail::byte_box_lower_bound_avx2(box.data(), q, stride, 0.3f * b) == e);
+      }
+#endif
+    }
   }
 }
 

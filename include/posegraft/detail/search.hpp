@@ -19,21 +19,38 @@
 //   BoxTreeSearch     (the default) exact: axis-aligned bounding boxes over runs of 8
 //                     consecutive frames (leaves), grouped by a tree of median splits
 //                     on far-pair directions, flattened to 8 children per node whose
-//                     boxes are contiguous; warm-start hints evaluated first, then
-//                     depth-first with the nearest child first, or best-first at a cold
-//                     start (no hint); early exit inside every distance and box bound
-//                     once it exceeds the current k-th best cost.
+//                     boxes are contiguous; boxes stored as byte codes (288 B instead of
+//                     1,152 B) with an integer kernel, and a byte code of every row
+//                     whose bound is checked before the float distance; warm-start
+//                     hints evaluated first, then depth-first with the nearest child
+//                     first, or best-first at a cold start (no hint); early exit inside
+//                     every distance and bound once it exceeds the current k-th best cost.
 //   RunBoxSearch      exact: Motion Matching's two levels of boxes over runs of
 //                     consecutive samples (16 and 128), scanned linearly; kept as the
 //                     measured alternative (docs/benchmarks.md).
 //
-// Exactness: a box lower bound and a row distance are computed by the same lane
-// structure (16 float lanes, the same summation order, see detail::hsum16), and the box gap of
-// every dimension is <= |t_d - x_d| for every row inside the box, so with IEEE
-// rounding (monotone) the bound is <= the distance the brute force computes, bit for
-// bit. A node is pruned only when its bound is strictly greater than the current
-// k-th best cost, and ties between samples are broken by the smaller sample index,
-// so the results equal the brute force's exactly, ties included.
+// Exactness. A node is pruned only when its bound is strictly greater than the
+// current k-th best cost, ties between samples are broken by the smaller sample index,
+// and every bound is <= the distance the brute force computes for every row below it
+// (as computed, in float), so the results equal the brute force's exactly, ties
+// included. Why the bounds are below the distances:
+// * Float boxes (BoxCodes::float32): a box lower bound and a row distance are computed
+//   by the same lane structure (16 float lanes, the same summation order, see
+//   detail::hsum16), and the box gap of every dimension is <= |t_d - x_d| for every row
+//   inside the box, so with IEEE rounding (monotone) the bound is <= the distance, bit
+//   for bit.
+// * Coded boxes and byte rows (uint16, uint8): the codes are rounded outwards, so in
+//   REAL arithmetic the coded box contains the float box and its bound B (from the
+//   query rounded outwards too, t' up and down, integer gaps of uint8 rounded down,
+//   weights rounded down) is <= the real distance D of every row inside. The float
+//   computations differ from the real ones only by relative roundings: every term is
+//   >= 0, so the computed sum of <= 160 terms (<= 36 16-lane blocks) has relative error
+//   <= ~200 u (u = 2^-24) = 1.2e-5 for the distance, and the uint8 bound is an exact
+//   integer sum times one rounded scale. The bound's scale (uint8) or weights (uint16)
+//   are shrunk by 2^-12 = 2.4e-4, far more than both errors: computed bound <
+//   (1 - 2^-13) B <= (1 - 2^-13) D < computed distance whenever D > 0. So the coded bounds
+//   are strictly below the brute force's distances (tested directly per sample:
+//   BoxTreeSearch::sample_bounds).
 //
 // Thread safety: a constructed policy is immutable; search() is const, allocates
 // nothing and may run concurrently from any number of threads (each with its own
@@ -45,11 +62,13 @@
 #include "posegraft/pose_database.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <array>
 #include <cstddef>
 #include <cstdint>
 #include <limits>
 #include <numeric>
+#include <type_traits>
 #include <vector>
 
 #if defined(__SSE2__) || defined(_M_X64)
@@ -68,6 +87,7 @@ inline constexpr int kMaxTopK = 8;
 struct SearchStats {
   long long rows = 0;   ///< row distances computed (hints included)
   long long boxes = 0;  ///< box lower bounds computed
+  long long row_bounds = 0;  ///< byte-row lower bounds computed (BoxTreeSearch::Options::byte_rows)
 };
 
 /// One prepared Eq. 1 query in the database's row layout.
@@ -327,6 +347,352 @@ inline float box_lower_bound(const float* box, const float* t, const float* w, i
   return box_lower_bound_generic(box, t, w, stride, bound);
 }
 
+// ---- Quantized boxes (BoxTreeSearch::BoxCodes) ----
+// A box stored as integer codes c in [0, L] (L = 255 for uint8, 65535 for uint16) of a
+// per-dimension frame: the code c stands for base_d + c * step_d (real arithmetic),
+// with the lower corner rounded down and the upper corner rounded up at build time,
+// so the coded box contains the float box. The query is moved into code units once
+// per search (CodeQuery): t_d' = (t_d - base_d) / step_d, rounded up (t_up) and down
+// (t_dn) to floats, and w_d' = w_d step_d^2 shrunk by a safety margin (see
+// BoxTreeSearch's exactness note). Layout per block of 16 dimensions: 16 lower codes
+// then 16 upper codes, as the float boxes; same lane structure as the float kernels.
+
+/// Largest feature stride (kMaxJoints joints of 9 floats, padded to 16).
+inline constexpr int kMaxFeatureStride = (9 * kMaxJoints + 15) / 16 * 16;
+
+/// A query in code units (built on the stack by each search; no allocation).
+struct CodeQuery {
+  alignas(32) float t_up[kMaxFeatureStride];
+  alignas(32) float t_dn[kMaxFeatureStride];
+  alignas(32) float w[kMaxFeatureStride];
+};
+
+/// Codes of one box for rows of `stride` floats.
+inline int box_codes(int stride) noexcept { return 2 * ((stride + 15) / 16 * 16); }
+
+template <class Code>
+inline float code_box_lower_bound_portable(const Code* box, const CodeQuery& q, int stride, float bound) noexcept {
+  float acc[16] = {};
+  int d = 0;
+  for (; d + 16 <= stride; d += 16) {
+    const Code* lo = box + 2 * d;
+    const Code* hi = lo + 16;
+    for (int i = 0; i < 16; ++i) {
+      const float e = std::max(std::max(static_cast<float>(lo[i]) - q.t_up[d + i], q.t_dn[d + i] - static_cast<float>(hi[i])), 0.f);
+      acc[i] += (q.w[d + i] * e) * e;
+    }
+    if ((d + 16) % kExitCheckFloats == 0 && d + 16 < stride) {
+      const float partial = hsum16(acc);
+      if (partial > bound) return partial;
+    }
+  }
+  if (d < stride) {
+    const Code* lo = box + 2 * d;
+    const Code* hi = lo + 16;
+    for (int i = 0; i < 8; ++i) {
+      const float e = std::max(std::max(static_cast<float>(lo[i]) - q.t_up[d + i], q.t_dn[d + i] - static_cast<float>(hi[i])), 0.f);
+      acc[i] += (q.w[d + i] * e) * e;
+    }
+  }
+  return hsum16(acc);
+}
+
+#if defined(__SSE2__) || defined(_M_X64)
+// 16 codes as four float vectors (lanes 0-3, 4-7, 8-11, 12-15).
+inline void load_codes_sse(const std::uint8_t* c, __m128 out[4]) noexcept {
+  const __m128i z = _mm_setzero_si128();
+  const __m128i x = _mm_loadu_si128(reinterpret_cast<const __m128i*>(c));
+  const __m128i a = _mm_unpacklo_epi8(x, z), b = _mm_unpackhi_epi8(x, z);
+  out[0] = _mm_cvtepi32_ps(_mm_unpacklo_epi16(a, z));
+  out[1] = _mm_cvtepi32_ps(_mm_unpackhi_epi16(a, z));
+  out[2] = _mm_cvtepi32_ps(_mm_unpacklo_epi16(b, z));
+  out[3] = _mm_cvtepi32_ps(_mm_unpackhi_epi16(b, z));
+}
+inline void load_codes_sse(const std::uint16_t* c, __m128 out[4]) noexcept {
+  const __m128i z = _mm_setzero_si128();
+  const __m128i a = _mm_loadu_si128(reinterpret_cast<const __m128i*>(c));
+  const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(c + 8));
+  out[0] = _mm_cvtepi32_ps(_mm_unpacklo_epi16(a, z));
+  out[1] = _mm_cvtepi32_ps(_mm_unpackhi_epi16(a, z));
+  out[2] = _mm_cvtepi32_ps(_mm_unpacklo_epi16(b, z));
+  out[3] = _mm_cvtepi32_ps(_mm_unpackhi_epi16(b, z));
+}
+inline __m128 code_box_step_sse(__m128 acc, __m128 lo, __m128 hi, const float* t_up, const float* t_dn, const float* w) noexcept {
+  const __m128 e = _mm_max_ps(_mm_max_ps(_mm_sub_ps(lo, _mm_loadu_ps(t_up)), _mm_sub_ps(_mm_loadu_ps(t_dn), hi)), _mm_setzero_ps());
+  return _mm_add_ps(acc, _mm_mul_ps(_mm_mul_ps(_mm_loadu_ps(w), e), e));
+}
+template <class Code>
+inline float code_box_lower_bound_generic(const Code* box, const CodeQuery& q, int stride, float bound) noexcept {
+  __m128 r[4] = {_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps()};
+  __m128 lo[4], hi[4];
+  int d = 0;
+  for (; d + 16 <= stride; d += 16) {
+    load_codes_sse(box + 2 * d, lo);
+    load_codes_sse(box + 2 * d + 16, hi);
+    for (int i = 0; i < 4; ++i) r[i] = code_box_step_sse(r[i], lo[i], hi[i], q.t_up + d + 4 * i, q.t_dn + d + 4 * i, q.w + d + 4 * i);
+    if ((d + 16) % kExitCheckFloats == 0 && d + 16 < stride) {
+      const float partial = hsum16_sse(r[0], r[1], r[2], r[3]);
+      if (partial > bound) return partial;
+    }
+  }
+  if (d < stride) {  // the block's 16 code slots exist (zero padding); lanes 0..7 used
+    load_codes_sse(box + 2 * d, lo);
+    load_codes_sse(box + 2 * d + 16, hi);
+    for (int i = 0; i < 2; ++i) r[i] = code_box_step_sse(r[i], lo[i], hi[i], q.t_up + d + 4 * i, q.t_dn + d + 4 * i, q.w + d + 4 * i);
+  }
+  return hsum16_sse(r[0], r[1], r[2], r[3]);
+}
+#else
+template <class Code>
+inline float code_box_lower_bound_generic(const Code* box, const CodeQuery& q, int stride, float bound) noexcept {
+  return code_box_lower_bound_portable(box, q, stride, bound);
+}
+#endif
+
+#ifdef POSEGRAFT_AVX2_DISPATCH
+__attribute__((target("avx2"))) inline __m256 load_codes_avx2(const std::uint8_t* c) noexcept {
+  return _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(c))));
+}
+__attribute__((target("avx2"))) inline __m256 load_codes_avx2(const std::uint16_t* c) noexcept {
+  return _mm256_cvtepi32_ps(_mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(c))));
+}
+template <class Code>
+__attribute__((target("avx2"))) inline __m256 code_box_step_avx2(__m256 acc, const Code* lo, const Code* hi, const float* t_up,
+                                                                 const float* t_dn, const float* w) noexcept {
+  const __m256 e = _mm256_max_ps(_mm256_max_ps(_mm256_sub_ps(load_codes_avx2(lo), _mm256_load_ps(t_up)),
+                                               _mm256_sub_ps(_mm256_load_ps(t_dn), load_codes_avx2(hi))),
+                                 _mm256_setzero_ps());
+  return _mm256_add_ps(acc, _mm256_mul_ps(_mm256_mul_ps(_mm256_load_ps(w), e), e));
+}
+template <class Code>
+__attribute__((target("avx2"))) inline float code_box_lower_bound_avx2(const Code* box, const CodeQuery& q, int stride,
+                                                                        float bound) noexcept {
+  __m256 a0 = _mm256_setzero_ps(), a1 = _mm256_setzero_ps();
+  int d = 0;
+  for (; d + 16 <= stride; d += 16) {
+    const Code* lo = box + 2 * d;
+    a0 = code_box_step_avx2(a0, lo, lo + 16, q.t_up + d, q.t_dn + d, q.w + d);
+    a1 = code_box_step_avx2(a1, lo + 8, lo + 24, q.t_up + d + 8, q.t_dn + d + 8, q.w + d + 8);
+    if ((d + 16) % kExitCheckFloats == 0 && d + 16 < stride) {
+      const float partial = hsum16_avx2(a0, a1);
+      if (partial > bound) return partial;
+    }
+  }
+  if (d < stride) a0 = code_box_step_avx2(a0, box + 2 * d, box + 2 * d + 16, q.t_up + d, q.t_dn + d, q.w + d);
+  return hsum16_avx2(a0, a1);
+}
+#endif
+
+/// Lower bound (in the margin sense of BoxTreeSearch's exactness note) of the weighted
+/// distance of every row inside a coded box; early exit as box_lower_bound.
+template <class Code>
+inline float code_box_lower_bound(const Code* box, const CodeQuery& q, int stride, float bound) noexcept {
+#ifdef POSEGRAFT_AVX2_DISPATCH
+  if (cpu_has_avx2()) return code_box_lower_bound_avx2(box, q, stride, bound);
+#endif
+  return code_box_lower_bound_generic(box, q, stride, bound);
+}
+
+// ---- Byte boxes (BoxCodes::uint8): an integer kernel ----
+// Codes c in [0, 255] of the same frame. The query becomes integers too: ceil(t') and
+// floor(t') clamped to [0, 255], so that in each dimension the gap in codes
+//     g = max(c_lo - ceil(t'), floor(t') - c_hi, 0)   (saturating byte subtractions)
+// is an integer <= the real gap max(c_lo - t', t' - c_hi, 0) (at most one of the two
+// terms is positive since c_lo <= c_hi); g is capped at 181 (181^2 < 2^15, so that the
+// squares fit the signed 16-bit multiply-add, a smaller g stays a lower bound). The
+// weights become integers wq_d = floor(w_d step_d^2 / scale) <= 2^31 / (2 * 181^2 *
+// blocks), so the sum S = sum_d wq_d g_d^2 is EXACT in 32-bit integers whatever the
+// order, and the bound is float(S) * scale (scale shrunk by the margin of the exactness
+// note). Every implementation returns the same bits. Per 16 dimensions: two byte
+// subtractions, a min, a widening, a 16-bit multiply and a multiply-add.
+
+/// A query for byte boxes (built on the stack by each search; no allocation).
+struct ByteCodeQuery {
+  alignas(32) std::uint8_t t_ceil[kMaxFeatureStride];
+  alignas(32) std::uint8_t t_floor[kMaxFeatureStride];
+  alignas(32) std::uint8_t t_floor_1[kMaxFeatureStride];  // max(floor(t') - 1, 0), for byte rows
+  alignas(32) std::int16_t w[kMaxFeatureStride];  // 0 in the padding
+  float scale = 0.f;
+};
+
+inline constexpr int kByteGapCap = 181;
+
+inline float byte_box_lower_bound_portable(const std::uint8_t* box, const ByteCodeQuery& q, int stride, float bound) noexcept {
+  std::int64_t sum = 0;
+  const int blocks = (stride + 15) / 16;
+  for (int b = 0; b < blocks; ++b) {
+    const std::uint8_t* lo = box + 32 * b;
+    const std::uint8_t* hi = lo + 16;
+    for (int i = 0; i < 16; ++i) {
+      const int d = 16 * b + i;
+      const int g = std::min(kByteGapCap, std::max({int{lo[i]} - int{q.t_ceil[d]}, int{q.t_floor[d]} - int{hi[i]}, 0}));
+      sum += std::int64_t{q.w[d]} * g * g;
+    }
+    if ((b + 1) % 3 == 0 && 16 * (b + 1) < stride) {
+      const float partial = static_cast<float>(sum) * q.scale;
+      if (partial > bound) return partial;
+    }
+  }
+  return static_cast<float>(sum) * q.scale;
+}
+
+#if defined(__SSE2__) || defined(_M_X64)
+inline int hsum_epi32_sse(__m128i s) noexcept {
+  s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0x4E));
+  s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0xB1));
+  return _mm_cvtsi128_si32(s);
+}
+inline float byte_box_lower_bound_generic(const std::uint8_t* box, const ByteCodeQuery& q, int stride, float bound) noexcept {
+  const __m128i z = _mm_setzero_si128();
+  const __m128i cap = _mm_set1_epi8(static_cast<char>(kByteGapCap));
+  __m128i acc = z;
+  const int blocks = (stride + 15) / 16;
+  for (int b = 0; b < blocks; ++b) {
+    const __m128i lo = _mm_loadu_si128(reinterpret_cast<const __m128i*>(box + 32 * b));
+    const __m128i hi = _mm_loadu_si128(reinterpret_cast<const __m128i*>(box + 32 * b + 16));
+    const __m128i tc = _mm_load_si128(reinterpret_cast<const __m128i*>(q.t_ceil + 16 * b));
+    const __m128i tf = _mm_load_si128(reinterpret_cast<const __m128i*>(q.t_floor + 16 * b));
+    const __m128i g = _mm_min_epu8(_mm_or_si128(_mm_subs_epu8(lo, tc), _mm_subs_epu8(tf, hi)), cap);
+    const __m128i g0 = _mm_unpacklo_epi8(g, z), g1 = _mm_unpackhi_epi8(g, z);
+    const __m128i w0 = _mm_load_si128(reinterpret_cast<const __m128i*>(q.w + 16 * b));
+    const __m128i w1 = _mm_load_si128(reinterpret_cast<const __m128i*>(q.w + 16 * b + 8));
+    acc = _mm_add_epi32(acc, _mm_madd_epi16(_mm_mullo_epi16(g0, g0), w0));
+    acc = _mm_add_epi32(acc, _mm_madd_epi16(_mm_mullo_epi16(g1, g1), w1));
+    if ((b + 1) % 3 == 0 && 16 * (b + 1) < stride) {
+      const float partial = static_cast<float>(hsum_epi32_sse(acc)) * q.scale;
+      if (partial > bound) return partial;
+    }
+  }
+  return static_cast<float>(hsum_epi32_sse(acc)) * q.scale;
+}
+#else
+inline float byte_box_lower_bound_generic(const std::uint8_t* box, const ByteCodeQuery& q, int stride, float bound) noexcept {
+  return byte_box_lower_bound_portable(box, q, stride, bound);
+}
+#endif
+
+#ifdef POSEGRAFT_AVX2_DISPATCH
+__attribute__((target("avx2"))) inline int hsum_epi32_avx2(__m256i a) noexcept {
+  __m128i s = _mm_add_epi32(_mm256_castsi256_si128(a), _mm256_extracti128_si256(a, 1));
+  s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0x4E));
+  s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0xB1));
+  return _mm_cvtsi128_si32(s);
+}
+__attribute__((target("avx2"))) inline float byte_box_lower_bound_avx2(const std::uint8_t* box, const ByteCodeQuery& q, int stride,
+                                                                        float bound) noexcept {
+  const __m128i cap = _mm_set1_epi8(static_cast<char>(kByteGapCap));
+  __m256i acc = _mm256_setzero_si256();
+  const int blocks = (stride + 15) / 16;
+  for (int b = 0; b < blocks; ++b) {
+    const __m128i lo = _mm_loadu_si128(reinterpret_cast<const __m128i*>(box + 32 * b));
+    const __m128i hi = _mm_loadu_si128(reinterpret_cast<const __m128i*>(box + 32 * b + 16));
+    const __m128i tc = _mm_load_si128(reinterpret_cast<const __m128i*>(q.t_ceil + 16 * b));
+    const __m128i tf = _mm_load_si128(reinterpret_cast<const __m128i*>(q.t_floor + 16 * b));
+    const __m256i g = _mm256_cvtepu8_epi16(_mm_min_epu8(_mm_or_si128(_mm_subs_epu8(lo, tc), _mm_subs_epu8(tf, hi)), cap));
+    const __m256i w = _mm256_load_si256(reinterpret_cast<const __m256i*>(q.w + 16 * b));
+    acc = _mm256_add_epi32(acc, _mm256_madd_epi16(_mm256_mullo_epi16(g, g), w));
+    if ((b + 1) % 3 == 0 && 16 * (b + 1) < stride) {
+      const float partial = static_cast<float>(hsum_epi32_avx2(acc)) * q.scale;
+      if (partial > bound) return partial;
+    }
+  }
+  return static_cast<float>(hsum_epi32_avx2(acc)) * q.scale;
+}
+#endif
+
+// Byte rows: one code per dimension, c = floor((x - base) / step) (so the row lies in
+// the cell [c, c + 1] of codes): the byte box [c, c + 1], with the upper gap
+// max(floor(t') - c - 1, 0) = subs(t_floor_1, c) where t_floor_1 = max(floor(t') - 1, 0).
+inline float byte_row_lower_bound_portable(const std::uint8_t* row, const ByteCodeQuery& q, const std::uint8_t* t_floor_1, int stride,
+                                           float bound) noexcept {
+  std::int64_t sum = 0;
+  const int blocks = (stride + 15) / 16;
+  for (int b = 0; b < blocks; ++b) {
+    for (int i = 0; i < 16; ++i) {
+      const int d = 16 * b + i;
+      const int c = row[d];
+      const int g = std::min(kByteGapCap, std::max({c - int{q.t_ceil[d]}, int{t_floor_1[d]} - c, 0}));
+      sum += std::int64_t{q.w[d]} * g * g;
+    }
+    if ((b + 1) % 3 == 0 && 16 * (b + 1) < stride) {
+      const float partial = static_cast<float>(sum) * q.scale;
+      if (partial > bound) return partial;
+    }
+  }
+  return static_cast<float>(sum) * q.scale;
+}
+
+#if defined(__SSE2__) || defined(_M_X64)
+inline float byte_row_lower_bound_generic(const std::uint8_t* row, const ByteCodeQuery& q, const std::uint8_t* t_floor_1, int stride,
+                                          float bound) noexcept {
+  const __m128i z = _mm_setzero_si128();
+  const __m128i cap = _mm_set1_epi8(static_cast<char>(kByteGapCap));
+  __m128i acc = z;
+  const int blocks = (stride + 15) / 16;
+  for (int b = 0; b < blocks; ++b) {
+    const __m128i c = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + 16 * b));
+    const __m128i tc = _mm_load_si128(reinterpret_cast<const __m128i*>(q.t_ceil + 16 * b));
+    const __m128i tf = _mm_load_si128(reinterpret_cast<const __m128i*>(t_floor_1 + 16 * b));
+    const __m128i g = _mm_min_epu8(_mm_or_si128(_mm_subs_epu8(c, tc), _mm_subs_epu8(tf, c)), cap);
+    const __m128i g0 = _mm_unpacklo_epi8(g, z), g1 = _mm_unpackhi_epi8(g, z);
+    const __m128i w0 = _mm_load_si128(reinterpret_cast<const __m128i*>(q.w + 16 * b));
+    const __m128i w1 = _mm_load_si128(reinterpret_cast<const __m128i*>(q.w + 16 * b + 8));
+    acc = _mm_add_epi32(acc, _mm_madd_epi16(_mm_mullo_epi16(g0, g0), w0));
+    acc = _mm_add_epi32(acc, _mm_madd_epi16(_mm_mullo_epi16(g1, g1), w1));
+    if ((b + 1) % 3 == 0 && 16 * (b + 1) < stride) {
+      const float partial = static_cast<float>(hsum_epi32_sse(acc)) * q.scale;
+      if (partial > bound) return partial;
+    }
+  }
+  return static_cast<float>(hsum_epi32_sse(acc)) * q.scale;
+}
+#else
+inline float byte_row_lower_bound_generic(const std::uint8_t* row, const ByteCodeQuery& q, const std::uint8_t* t_floor_1, int stride,
+                                          float bound) noexcept {
+  return byte_row_lower_bound_portable(row, q, t_floor_1, stride, bound);
+}
+#endif
+
+#ifdef POSEGRAFT_AVX2_DISPATCH
+__attribute__((target("avx2"))) inline float byte_row_lower_bound_avx2(const std::uint8_t* row, const ByteCodeQuery& q,
+                                                                        const std::uint8_t* t_floor_1, int stride, float bound) noexcept {
+  const __m128i cap = _mm_set1_epi8(static_cast<char>(kByteGapCap));
+  __m256i acc = _mm256_setzero_si256();
+  const int blocks = (stride + 15) / 16;
+  for (int b = 0; b < blocks; ++b) {
+    const __m128i c = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + 16 * b));
+    const __m128i tc = _mm_load_si128(reinterpret_cast<const __m128i*>(q.t_ceil + 16 * b));
+    const __m128i tf = _mm_load_si128(reinterpret_cast<const __m128i*>(t_floor_1 + 16 * b));
+    const __m256i g = _mm256_cvtepu8_epi16(_mm_min_epu8(_mm_or_si128(_mm_subs_epu8(c, tc), _mm_subs_epu8(tf, c)), cap));
+    const __m256i w = _mm256_load_si256(reinterpret_cast<const __m256i*>(q.w + 16 * b));
+    acc = _mm256_add_epi32(acc, _mm256_madd_epi16(_mm256_mullo_epi16(g, g), w));
+    if ((b + 1) % 3 == 0 && 16 * (b + 1) < stride) {
+      const float partial = static_cast<float>(hsum_epi32_avx2(acc)) * q.scale;
+      if (partial > bound) return partial;
+    }
+  }
+  return static_cast<float>(hsum_epi32_avx2(acc)) * q.scale;
+}
+#endif
+
+/// Lower bound of the weighted distance of one row from its byte codes (see above).
+inline float byte_row_lower_bound(const std::uint8_t* row, const ByteCodeQuery& q, const std::uint8_t* t_floor_1, int stride,
+                                  float bound) noexcept {
+#ifdef POSEGRAFT_AVX2_DISPATCH
+  if (cpu_has_avx2()) return byte_row_lower_bound_avx2(row, q, t_floor_1, stride, bound);
+#endif
+  return byte_row_lower_bound_generic(row, q, t_floor_1, stride, bound);
+}
+
+/// Lower bound of the weighted distance of every row inside a byte box (see above);
+/// early exit as box_lower_bound.
+inline float byte_box_lower_bound(const std::uint8_t* box, const ByteCodeQuery& q, int stride, float bound) noexcept {
+#ifdef POSEGRAFT_AVX2_DISPATCH
+  if (cpu_has_avx2()) return byte_box_lower_bound_avx2(box, q, stride, bound);
+#endif
+  return byte_box_lower_bound_generic(box, q, stride, bound);
+}
+
 inline void evaluate_hints(const PoseDatabase& db, const SearchQuery& q, TopK& out) noexcept {
   const int stride = db.feature_stride();
   for (int h = 0; h < q.hint_count; ++h) {
@@ -366,6 +732,9 @@ class BruteForceSearch {
 class BoxTreeSearch {
  public:
   enum class Split : unsigned char { far_pair, widest_dimension };
+  /// How node boxes are stored: floats, or integer codes of a per-dimension frame
+  /// (the database's extent), rounded outwards (measured: docs/benchmarks.md).
+  enum class BoxCodes : unsigned char { float32, uint16, uint8 };
   struct Options {
     /// Samples per leaf run (measured: docs/benchmarks.md).
     int leaf_size = 8;
@@ -377,6 +746,11 @@ class BoxTreeSearch {
     int branching = 8;
     /// Best-first also when warm-start hints exist (measured: docs/benchmarks.md).
     bool best_first_always = false;
+    /// Box storage (measured: docs/benchmarks.md).
+    BoxCodes box_codes = BoxCodes::uint8;
+    /// With byte boxes: byte codes of every row too (one byte per dimension), whose
+    /// lower bound is checked before the float distance (measured: docs/benchmarks.md).
+    bool byte_rows = true;
   };
 
   explicit BoxTreeSearch(const PoseDatabase& db) : BoxTreeSearch(db, Options{}) {}
@@ -384,7 +758,8 @@ class BoxTreeSearch {
 
   const char* name() const noexcept { return "box_tree"; }
   std::size_t memory_bytes() const noexcept {
-    return boxes_.capacity() * sizeof(float) + nodes_.capacity() * sizeof(Node);
+    return boxes_.capacity() * sizeof(float) + codes8_.capacity() + codes16_.capacity() * sizeof(std::uint16_t) +
+           row_codes_.capacity() + nodes_.capacity() * sizeof(Node) + (code_base_.capacity() + code_step_.capacity()) * sizeof(double);
   }
   int node_count() const noexcept { return static_cast<int>(nodes_.size()); }
 
@@ -407,6 +782,12 @@ class BoxTreeSearch {
   /// otherwise (measured: docs/benchmarks.md).
   void search(const SearchQuery& q, TopK& out, Scratch& scratch) const noexcept;
 
+  /// Testing aid (setup time, allocates): the lower bounds this tree computes for query
+  /// q, per sample s: `box[s]` = the largest bound of the boxes of the nodes above s
+  /// (its leaf included), `row[s]` = the bound of s's byte codes (0 without byte rows).
+  /// Exactness needs both <= the weighted distance of s.
+  void sample_bounds(const SearchQuery& q, std::vector<float>& box, std::vector<float>& row) const;
+
  private:
   struct Node {
     int first = 0;        // leaf: first sample of the run
@@ -425,13 +806,41 @@ class BoxTreeSearch {
                    const std::vector<float>& centres, std::vector<int>& order, std::vector<float>& key, int begin, int end);
   // One box (detail::box_floats floats) per node; a node's children are contiguous.
   const float* box(int node) const noexcept { return boxes_.data() + static_cast<std::size_t>(node) * static_cast<std::size_t>(box_floats_); }
+  template <class Code>
+  const Code* code_box(const detail::aligned_vector<Code>& codes, int node) const noexcept {
+    return codes.data() + static_cast<std::size_t>(node) * static_cast<std::size_t>(box_codes_);
+  }
+  template <class Code>
+  void encode_boxes(detail::aligned_vector<Code>& codes);
+  void prepare_codes(const SearchQuery& q, detail::CodeQuery& cq) const noexcept;
+  void prepare_bytes(const SearchQuery& q, detail::ByteCodeQuery& bq) const noexcept;
+  // The traversals, over any box lower bound `bound_of(node, current k-th cost)`.
+  // Leaves: `row_bound(sample, current k-th cost)` is checked before each float
+  // distance unless it is NoRowBound.
+  struct NoRowBound {
+    float operator()(int, float) const noexcept { return 0.f; }
+  };
+  template <class RowBound>
+  void evaluate_leaf(const SearchQuery& q, TopK& out, const Node& leaf, const RowBound& row_bound) const noexcept;
+  template <class BoundOf, class RowBound>
+  void depth_first(const SearchQuery& q, TopK& out, const BoundOf& bound_of, const RowBound& row_bound) const noexcept;
+  template <class BoundOf, class RowBound>
+  void best_first(const SearchQuery& q, TopK& out, Entry* heap, const BoundOf& bound_of, const RowBound& row_bound) const noexcept;
+  template <class Visit>
+  void traverse(const SearchQuery& q, const Visit& visit) const noexcept;
 
   const PoseDatabase* db_;
   Options options_;
   int stride_ = 0;
   int box_floats_ = 0;
+  int box_codes_ = 0;
   std::vector<Node> nodes_;
-  detail::aligned_vector<float> boxes_;
+  detail::aligned_vector<float> boxes_;          // BoxCodes::float32
+  detail::aligned_vector<std::uint8_t> codes8_;  // BoxCodes::uint8
+  detail::aligned_vector<std::uint16_t> codes16_;
+  std::vector<double> code_base_, code_step_;    // the code frame, per dimension (stride)
+  detail::aligned_vector<std::uint8_t> row_codes_;  // Options::byte_rows: sample_count x padded stride
+  int row_code_stride_ = 0;
 };
 
 /// Exact search over Motion Matching's boxes of consecutive samples: a box per run of
@@ -569,6 +978,78 @@ inline BoxTreeSearch::BoxTreeSearch(const PoseDatabase& db, Options options)
     std::copy(box(nd.child_begin), box(nd.child_begin) + box_floats_, bp);
     for (int c = nd.child_begin + 1; c < nd.child_begin + nd.child_count; ++c) detail::box_union(bp, box(c), stride_);
   }
+  if (options_.box_codes == BoxCodes::float32) return;
+  if (options_.box_codes == BoxCodes::uint8) encode_boxes(codes8_);
+  else encode_boxes(codes16_);
+  if (options_.box_codes == BoxCodes::uint8 && options_.byte_rows) {
+    // c = floor((x - base) / step - 1e-7): the row lies in [c, c + 1 + 1e-7] in codes
+    // (the double rounding is ~1e-11 codes). The query's floor(t' - 1e-6) has the
+    // larger margin, so the upper gap floor(t' - 1e-6) - 1 - c stays below the real one.
+    row_code_stride_ = (stride_ + 15) / 16 * 16;
+    row_codes_.assign(static_cast<std::size_t>(n) * static_cast<std::size_t>(row_code_stride_), std::uint8_t{0});
+    for (int s = 0; s < n; ++s) {
+      const float* x = db.feature_row(s);
+      std::uint8_t* c = row_codes_.data() + static_cast<std::size_t>(s) * static_cast<std::size_t>(row_code_stride_);
+      for (int d = 0; d < stride_; ++d) {
+        const auto du = static_cast<std::size_t>(d);
+        const double v = std::floor((static_cast<double>(x[d]) - code_base_[du]) / code_step_[du] - 1e-7);
+        c[d] = static_cast<std::uint8_t>(std::min(255.0, std::max(0.0, v)));
+      }
+    }
+  }
+  boxes_ = detail::aligned_vector<float>();  // the codes replace the float boxes
+}
+
+template <class Code>
+void BoxTreeSearch::encode_boxes(detail::aligned_vector<Code>& codes) {
+  // Frame: the root box (the database's extent) cut into L steps per dimension. In
+  // real arithmetic code c stands for base + c * step; lower corners are rounded down
+  // and upper corners up with a margin of 1e-6 codes, far above the double rounding
+  // of (v - base) / step (|v| <= ~1, codes <= 65535: error ~1e-11 codes), so every
+  // coded box contains its float box. Codes 0 and L stand for the extent itself.
+  const double levels = static_cast<double>(std::numeric_limits<Code>::max());
+  const auto su = static_cast<std::size_t>(stride_);
+  code_base_.assign(su, 0.0);
+  code_step_.assign(su, 1.0);
+  const float* root = box(0);
+  for (int d = 0; d < stride_; ++d) {
+    const int i = 2 * (d / 16 * 16) + d % 16;
+    const double lo = root[i], hi = root[i + 16];
+    code_base_[static_cast<std::size_t>(d)] = lo;
+    const double range = hi - lo;
+    code_step_[static_cast<std::size_t>(d)] = range > 1e-12 ? range / levels * (1.0 + 1e-9) : 1.0;
+  }
+  box_codes_ = detail::box_codes(stride_);
+  codes.assign(nodes_.size() * static_cast<std::size_t>(box_codes_), Code{0});
+  for (std::size_t n = 0; n < nodes_.size(); ++n) {
+    const float* b = box(static_cast<int>(n));
+    Code* c = codes.data() + n * static_cast<std::size_t>(box_codes_);
+    for (int d = 0; d < stride_; ++d) {
+      const int i = 2 * (d / 16 * 16) + d % 16;
+      const double base = code_base_[static_cast<std::size_t>(d)], step = code_step_[static_cast<std::size_t>(d)];
+      const double lo = std::floor((static_cast<double>(b[i]) - base) / step - 1e-6);
+      const double hi = std::ceil((static_cast<double>(b[i + 16]) - base) / step + 1e-6);
+      c[i] = static_cast<Code>(std::min(levels, std::max(0.0, lo)));
+      c[i + 16] = static_cast<Code>(std::min(levels, std::max(0.0, hi)));
+    }
+  }
+}
+
+inline void BoxTreeSearch::prepare_codes(const SearchQuery& q, detail::CodeQuery& cq) const noexcept {
+  // t' = (t - base) / step in double, rounded outwards to floats; w' = w step^2 shrunk
+  // by 2^-12 (the margin of the exactness note), rounded down.
+  const double shrink = 1.0 - 1.0 / 4096.0;
+  const float inf = std::numeric_limits<float>::infinity();
+  for (int d = 0; d < stride_; ++d) {
+    const auto du = static_cast<std::size_t>(d);
+    const double t = (static_cast<double>(q.target[d]) - code_base_[du]) / code_step_[du];
+    const float f = static_cast<float>(t);
+    cq.t_up[d] = static_cast<double>(f) >= t ? f : std::nextafter(f, inf);
+    cq.t_dn[d] = static_cast<double>(f) <= t ? f : std::nextafter(f, -inf);
+    const double w = static_cast<double>(q.weight[d]) * code_step_[du] * code_step_[du] * shrink;
+    const float g = static_cast<float>(w);
+    cq.w[d] = static_cast<double>(g) <= w ? g : std::nextafter(g, 0.f);
+  }
 }
 
 inline int BoxTreeSearch::build(const PoseDatabase& db, Split split, std::vector<BinaryNode>& nodes, const std::vector<Run>& runs,
@@ -653,31 +1134,70 @@ inline int BoxTreeSearch::build(const PoseDatabase& db, Split split, std::vector
   return index;
 }
 
-inline void BoxTreeSearch::search(const SearchQuery& q, TopK& out) const noexcept {
-  out.reset(q.top_k);
-  if (nodes_.empty()) return;
-  detail::evaluate_hints(*db_, q, out);
+inline void BoxTreeSearch::prepare_bytes(const SearchQuery& q, detail::ByteCodeQuery& bq) const noexcept {
+  const int padded = (stride_ + 15) / 16 * 16;
+  const int blocks = padded / 16;
+  // Integer weights small enough that S = sum wq g^2 (g <= 181) fits 31 bits in total.
+  const double wq_max =
+      std::min(32767.0, std::floor(2147483647.0 / (16.0 * detail::kByteGapCap * detail::kByteGapCap * static_cast<double>(blocks))));
+  double w_max = 0.0;
+  for (int d = 0; d < stride_; ++d) {
+    const auto du = static_cast<std::size_t>(d);
+    w_max = std::max(w_max, static_cast<double>(q.weight[d]) * code_step_[du] * code_step_[du]);
+  }
+  const double scale = w_max > 0.0 ? w_max / wq_max : 0.0;
+  for (int d = 0; d < padded; ++d) {
+    bq.t_ceil[d] = bq.t_floor[d] = bq.t_floor_1[d] = 0;
+    bq.w[d] = 0;
+    if (d >= stride_ || scale == 0.0) continue;
+    const auto du = static_cast<std::size_t>(d);
+    // t' in codes; the 1e-6 margins cover the double rounding (~1e-11 codes)
+    const double t = (static_cast<double>(q.target[d]) - code_base_[du]) / code_step_[du];
+    bq.t_ceil[d] = static_cast<std::uint8_t>(std::min(255.0, std::max(0.0, std::ceil(t + 1e-6))));
+    bq.t_floor[d] = static_cast<std::uint8_t>(std::min(255.0, std::max(0.0, std::floor(t - 1e-6))));
+    bq.t_floor_1[d] = static_cast<std::uint8_t>(std::min(255.0, std::max(0.0, std::floor(t - 1e-6) - 1.0)));
+    const double w = static_cast<double>(q.weight[d]) * code_step_[du] * code_step_[du];
+    bq.w[d] = static_cast<std::int16_t>(std::min(wq_max, std::floor(w / scale)));
+  }
+  // float(S) * scale_f must stay below the real sum of the bounds: shrink by 2^-12.
+  const double shrunk = scale * (1.0 - 1.0 / 4096.0);
+  const float f = static_cast<float>(shrunk);
+  bq.scale = static_cast<double>(f) <= shrunk ? f : std::nextafter(f, 0.f);
+}
+
+template <class RowBound>
+void BoxTreeSearch::evaluate_leaf(const SearchQuery& q, TopK& out, const Node& leaf, const RowBound& row_bound) const noexcept {
+  for (int s = leaf.first; s < leaf.first + leaf.count; ++s) {
+    if constexpr (!std::is_same<RowBound, NoRowBound>::value) {
+      if (q.stats) ++q.stats->row_bounds;
+      if (row_bound(s, out.bound()) > out.bound()) continue;
+    }
+    out.offer(detail::weighted_distance(db_->feature_row(s), q.target, q.weight, stride_, out.bound()), s);
+    if (q.stats) ++q.stats->rows;
+  }
+}
+
+template <class BoundOf, class RowBound>
+void BoxTreeSearch::depth_first(const SearchQuery& q, TopK& out, const BoundOf& bound_of, const RowBound& row_bound) const noexcept {
   // Depth-first, nearest child first. Each level leaves at most branching - 1 pending
   // siblings on the stack and the flattened depth is <= 32 binary levels.
   Entry stack[16 * 33 + 1];
   int top = 0;
-  stack[top++] = Entry{0, detail::box_lower_bound(box(0), q.target, q.weight, stride_, out.bound())};
+  stack[top++] = Entry{0, bound_of(0, out.bound())};
   if (q.stats) ++q.stats->boxes;
   while (top > 0) {
     const Entry e = stack[--top];
     if (e.bound > out.bound()) continue;
     const Node& nd = nodes_[static_cast<std::size_t>(e.node)];
     if (nd.child_count == 0) {
-      for (int s = nd.first; s < nd.first + nd.count; ++s)
-        out.offer(detail::weighted_distance(db_->feature_row(s), q.target, q.weight, stride_, out.bound()), s);
-      if (q.stats) q.stats->rows += nd.count;
+      evaluate_leaf(q, out, nd, row_bound);
       continue;
     }
     const float bound = out.bound();
     Entry kids[16];
     int m = 0;
     for (int c = nd.child_begin; c < nd.child_begin + nd.child_count; ++c) {
-      const float b = detail::box_lower_bound(box(c), q.target, q.weight, stride_, bound);
+      const float b = bound_of(c, bound);
       if (b > bound) continue;
       // insertion in decreasing bound order, so that the nearest child is pushed last
       int i = m++;
@@ -692,6 +1212,86 @@ inline void BoxTreeSearch::search(const SearchQuery& q, TopK& out) const noexcep
   }
 }
 
+template <class BoundOf, class RowBound>
+void BoxTreeSearch::best_first(const SearchQuery& q, TopK& out, Entry* heap, const BoundOf& bound_of,
+                               const RowBound& row_bound) const noexcept {
+  std::size_t size = 0;
+  const auto later = [](const Entry& a, const Entry& b) { return a.bound > b.bound || (a.bound == b.bound && a.node > b.node); };
+  heap[size++] = Entry{0, bound_of(0, out.bound())};
+  if (q.stats) ++q.stats->boxes;
+  while (size > 0) {
+    std::pop_heap(heap, heap + size, later);
+    const Entry e = heap[--size];
+    if (e.bound > out.bound()) break;  // every other pending bound is at least as large
+    const Node& nd = nodes_[static_cast<std::size_t>(e.node)];
+    if (nd.child_count == 0) {
+      evaluate_leaf(q, out, nd, row_bound);
+      continue;
+    }
+    const float bound = out.bound();
+    for (int c = nd.child_begin; c < nd.child_begin + nd.child_count; ++c) {
+      const float b = bound_of(c, bound);
+      if (b > bound) continue;
+      heap[size++] = Entry{c, b};
+      std::push_heap(heap, heap + size, later);
+    }
+    if (q.stats) q.stats->boxes += nd.child_count;
+  }
+}
+
+template <class Visit>
+void BoxTreeSearch::traverse(const SearchQuery& q, const Visit& visit) const noexcept {
+  // visit(bound_of, row_bound) with the kernels of this tree's box storage.
+  if (options_.box_codes == BoxCodes::float32) {
+    visit([&](int node, float bound) { return detail::box_lower_bound(box(node), q.target, q.weight, stride_, bound); }, NoRowBound{});
+    return;
+  }
+  if (options_.box_codes == BoxCodes::uint8) {
+    detail::ByteCodeQuery bq;
+    prepare_bytes(q, bq);
+    const auto bound_of = [&](int node, float bound) { return detail::byte_box_lower_bound(code_box(codes8_, node), bq, stride_, bound); };
+    if (row_codes_.empty()) {
+      visit(bound_of, NoRowBound{});
+    } else {
+      visit(bound_of, [&](int s, float bound) {
+        return detail::byte_row_lower_bound(row_codes_.data() + static_cast<std::size_t>(s) * static_cast<std::size_t>(row_code_stride_), bq,
+                                            bq.t_floor_1, stride_, bound);
+      });
+    }
+    return;
+  }
+  detail::CodeQuery cq;
+  prepare_codes(q, cq);
+  visit([&](int node, float bound) { return detail::code_box_lower_bound(code_box(codes16_, node), cq, stride_, bound); }, NoRowBound{});
+}
+
+inline void BoxTreeSearch::sample_bounds(const SearchQuery& q, std::vector<float>& box, std::vector<float>& row) const {
+  box.assign(static_cast<std::size_t>(db_->sample_count()), 0.f);
+  row.assign(box.size(), 0.f);
+  if (nodes_.empty()) return;
+  const float inf = std::numeric_limits<float>::infinity();
+  traverse(q, [&](const auto& bound_of, const auto& row_bound) {
+    std::vector<Entry> pending{Entry{0, bound_of(0, inf)}};
+    while (!pending.empty()) {
+      const Entry e = pending.back();
+      pending.pop_back();
+      const Node& nd = nodes_[static_cast<std::size_t>(e.node)];
+      for (int c = nd.child_begin; c < nd.child_begin + nd.child_count; ++c) pending.push_back(Entry{c, std::max(e.bound, bound_of(c, inf))});
+      for (int s = nd.first; nd.child_count == 0 && s < nd.first + nd.count; ++s) {
+        box[static_cast<std::size_t>(s)] = e.bound;
+        row[static_cast<std::size_t>(s)] = row_bound(s, inf);
+      }
+    }
+  });
+}
+
+inline void BoxTreeSearch::search(const SearchQuery& q, TopK& out) const noexcept {
+  out.reset(q.top_k);
+  if (nodes_.empty()) return;
+  detail::evaluate_hints(*db_, q, out);
+  traverse(q, [&](const auto& bound_of, const auto& row_bound) { depth_first(q, out, bound_of, row_bound); });
+}
+
 inline void BoxTreeSearch::search(const SearchQuery& q, TopK& out, Scratch& scratch) const noexcept {
   if ((q.hint_count > 0 && !options_.best_first_always) || scratch.heap.size() < nodes_.size() + 1) {
     search(q, out);
@@ -701,30 +1301,7 @@ inline void BoxTreeSearch::search(const SearchQuery& q, TopK& out, Scratch& scra
   if (nodes_.empty()) return;
   detail::evaluate_hints(*db_, q, out);
   Entry* heap = scratch.heap.data();
-  std::size_t size = 0;
-  const auto later = [](const Entry& a, const Entry& b) { return a.bound > b.bound || (a.bound == b.bound && a.node > b.node); };
-  heap[size++] = Entry{0, detail::box_lower_bound(box(0), q.target, q.weight, stride_, out.bound())};
-  if (q.stats) ++q.stats->boxes;
-  while (size > 0) {
-    std::pop_heap(heap, heap + size, later);
-    const Entry e = heap[--size];
-    if (e.bound > out.bound()) break;  // every other pending bound is at least as large
-    const Node& nd = nodes_[static_cast<std::size_t>(e.node)];
-    if (nd.child_count == 0) {
-      for (int s = nd.first; s < nd.first + nd.count; ++s)
-        out.offer(detail::weighted_distance(db_->feature_row(s), q.target, q.weight, stride_, out.bound()), s);
-      if (q.stats) q.stats->rows += nd.count;
-      continue;
-    }
-    const float bound = out.bound();
-    for (int c = nd.child_begin; c < nd.child_begin + nd.child_count; ++c) {
-      const float b = detail::box_lower_bound(box(c), q.target, q.weight, stride_, bound);
-      if (b > bound) continue;
-      heap[size++] = Entry{c, b};
-      std::push_heap(heap, heap + size, later);
-    }
-    if (q.stats) q.stats->boxes += nd.child_count;
-  }
+  traverse(q, [&](const auto& bound_of, const auto& row_bound) { best_first(q, out, heap, bound_of, row_bound); });
 }
 
 inline RunBoxSearch::RunBoxSearch(const PoseDatabase& db)
