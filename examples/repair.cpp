@@ -28,7 +28,7 @@ const char* const kUsage =
     "usage: posegraft-repair --database DIR --input IN.bvh [--states STATES.csv] --output OUT.bvh\n"
     "                        [--input-format bvh|kinect2-csv]\n"
     "                        [--labels LABELS.csv] [--limits LIMITS.txt] [--top-k K] [--alpha A] [--beta B]\n"
-    "                        [--crossfade SECONDS] [--no-mirror] [--html PLAYER.html] [--quiet]\n";
+    "                        [--crossfade SECONDS] [--fade-in SECONDS] [--no-mirror] [--html PLAYER.html] [--quiet]\n";
 
 struct Options {
   std::string database, input, states, output, labels, limits, html;
@@ -37,6 +37,7 @@ struct Options {
   float alpha = ReplacementWeights{}.alpha;
   float beta = ReplacementWeights{}.beta;
   float crossfade_s = IntegratorConfig{}.crossfade_s;
+  float fade_in_s = IntegratorConfig{}.fade_in_s;
   bool mirror = true;
   bool quiet = false;
 };
@@ -79,6 +80,7 @@ Options parse_options(int argc, char** argv) {
     } else if (a == "--alpha") o.alpha = static_cast<float>(parse_number(a, value()));
     else if (a == "--beta") o.beta = static_cast<float>(parse_number(a, value()));
     else if (a == "--crossfade") o.crossfade_s = static_cast<float>(parse_number(a, value()));
+    else if (a == "--fade-in") o.fade_in_s = static_cast<float>(parse_number(a, value()));
     else if (a == "--no-mirror") o.mirror = false;
     else if (a == "--quiet") o.quiet = true;
     else throw UsageError{"unknown option '" + a + "'"};
@@ -88,6 +90,7 @@ Options parse_options(int argc, char** argv) {
   if (o.output.empty()) throw UsageError{"--output is required"};
   if (o.alpha < 0 || o.beta < 0) throw UsageError{"--alpha and --beta must be >= 0"};
   if (o.crossfade_s < 0) throw UsageError{"--crossfade must be >= 0"};
+  if (o.fade_in_s < 0) throw UsageError{"--fade-in must be >= 0"};
   return o;
 }
 
@@ -189,6 +192,7 @@ int run(const Options& o) {
   config.weights.alpha = o.alpha;
   config.weights.beta = o.beta;
   config.integrator.crossfade_s = o.crossfade_s;
+  config.integrator.fade_in_s = o.fade_in_s;
   Pipeline<> pipeline(database, std::move(limits), config);
 
   // --- the per-frame loop ------------------------------------------------------------

@@ -68,7 +68,8 @@ TEST_CASE("Measured joints pass through bit-identical when nothing is replaced",
 TEST_CASE("A switch cross-fades: no joint moves more per frame than the fade allows", "[integrator]") {
   Setup s;
   IntegratorConfig config;
-  config.crossfade_s = 0.15f;
+  config.crossfade_s = 0.15f;  // back to the measurement
+  config.fade_in_s = 0.3f;     // into the replacement
   config.smoothing_s = 0.f;
   Integrator<> integrator(s.skeleton, nullptr, nullptr, config);  // limits off: pure fade
   const int elbow = s.skeleton.index_of("ElbowRight");
@@ -79,10 +80,10 @@ TEST_CASE("A switch cross-fades: no joint moves more per frame than the fade all
   const Pose* candidates[] = {&candidate};
   std::array<float, kMaxJoints> weight{};
   const double dt = 1.0 / 30.0;
-  const float allowed = 1.5f * static_cast<float>(dt) / config.crossfade_s + 1e-4f;
+  const float allowed = 1.5f * static_cast<float>(dt) / std::min(config.crossfade_s, config.fade_in_s) + 1e-4f;
   Pose previous;
   bool have_previous = false;
-  int frames_to_settle = 0;
+  int frames_to_settle = 0, frames_to_return = 0;
   for (int f = 0; f < 60; ++f) {
     s.replace.fill(false);
     s.replace[eu] = f >= 10 && f < 35;
@@ -102,6 +103,7 @@ TEST_CASE("A switch cross-fades: no joint moves more per frame than the fade all
       }
     }
     if (f >= 10 && f < 35 && weight[eu] < 1.f) ++frames_to_settle;
+    if (f >= 35 && weight[eu] > 0.f) ++frames_to_return;
     if (f == 34) CHECK(math::geodesic_angle(out.local_rotations[eu], candidate.local_rotations[eu]) < 1e-4f);
     if (f == 59) {
       CHECK(weight[eu] == 0.f);
@@ -110,8 +112,10 @@ TEST_CASE("A switch cross-fades: no joint moves more per frame than the fade all
     previous = out;
     have_previous = true;
   }
-  // 0.15 s at 30 Hz: the fade takes 4.5 frames, so the weight is below 1 for 4 frames.
-  CHECK(frames_to_settle == 4);
+  // 0.3 s at 30 Hz: the fade-in takes 9 frames, so the weight is below 1 for 8 frames;
+  // the way back (0.15 s, 4.5 frames) shows part of the replacement for 4 frames.
+  CHECK(frames_to_settle == 8);
+  CHECK(frames_to_return == 4);
 }
 
 TEST_CASE("Replaced joints are clamped into the LimitTable", "[integrator]") {
@@ -189,6 +193,7 @@ TEST_CASE("A self-penetrating candidate gives way to one that is not", "[integra
 TEST_CASE("A missing joint fades in from its last valid measurement", "[integrator]") {
   Setup s;
   IntegratorConfig config;
+  config.fade_in_s = 0.15f;
   config.smoothing_s = 0.f;
   Integrator<> integrator(s.skeleton, nullptr, nullptr, config);
   const auto knee = static_cast<std::size_t>(s.skeleton.index_of("KneeLeft"));
@@ -221,4 +226,55 @@ TEST_CASE("A missing joint fades in from its last valid measurement", "[integrat
     }
   }
   CHECK(math::geodesic_angle(out.local_rotations[knee], candidate.local_rotations[knee]) < 1e-5f);
+}
+
+TEST_CASE("A joint replaced for a wrong measurement fades in from its last trusted value, not the wrong one", "[integrator]") {
+  Setup s;
+  IntegratorConfig config;
+  config.fade_in_s = 0.3f;
+  config.smoothing_s = 0.f;
+  Integrator<> integrator(s.skeleton, nullptr, nullptr, config);
+  const auto elbow = static_cast<std::size_t>(s.skeleton.index_of("ElbowLeft"));
+  const glm::quat trusted = math::from_axis_angle(glm::vec3(1, 0, 0), 0.6f);
+  const glm::quat wrong = math::from_axis_angle(glm::vec3(0, 0, 1), 2.5f);  // e.g. a jitter burst
+  Pose measured(s.skeleton.joint_count());
+  Pose candidate(s.skeleton.joint_count());  // identity at the elbow
+  const Pose* candidates[] = {&candidate};
+  std::array<float, kMaxJoints> weight{};
+  Pose out;
+  for (int f = 0; f < 14; ++f) {
+    const bool low = f >= 3 && f < 12;  // valid (reported) but not believed
+    measured.local_rotations[elbow] = low ? wrong : trusted;
+    s.replace[elbow] = low;
+    IntegratorInput in;
+    in.dt_s = 1.0 / 30.0;
+    in.measured = &measured;
+    in.measured_valid = &s.valid;
+    in.replace = &s.replace;
+    in.candidates = candidates;
+    in.candidate_count = 1;
+    integrator.integrate(in, out, weight);
+    if (low) {
+      // On the great arc from the trusted value to the candidate: w of the way along it.
+      const float w = std::min(1.f, static_cast<float>(f - 2) * static_cast<float>(1.0 / 30.0) / config.fade_in_s);
+      const glm::quat expected = math::slerp(trusted, candidate.local_rotations[elbow], w);
+      CHECK(math::geodesic_angle(out.local_rotations[elbow], expected) < 1e-3f);
+      CHECK(math::geodesic_angle(out.local_rotations[elbow], wrong) > 1.5f);
+    }
+  }
+  // Trusted again: the fade back ends on the measurement itself, bit for bit.
+  CHECK(weight[elbow] > 0.f);
+  for (int f = 0; f < 6; ++f) {
+    s.replace[elbow] = false;
+    IntegratorInput in;
+    in.dt_s = 1.0 / 30.0;
+    in.measured = &measured;
+    in.measured_valid = &s.valid;
+    in.replace = &s.replace;
+    in.candidates = candidates;
+    in.candidate_count = 1;
+    integrator.integrate(in, out, weight);
+  }
+  CHECK(weight[elbow] == 0.f);
+  CHECK(std::memcmp(&out.local_rotations[elbow], &trusted, sizeof(glm::quat)) == 0);
 }

@@ -8,8 +8,21 @@
 //     1 = replaced) that moves towards its target by dt / crossfade_s per frame, so
 //     a switch either way is a linear cross-fade over crossfade_s seconds (default
 //     0.15 s). The rotation shown is slerp(source, replacement, w), where source is
-//     the measured rotation, or, for a joint the sensor did not report, the last
-//     rotation shown while it was valid.
+//     the measured rotation while the joint is trusted (replace == false: the fade
+//     back to the measurement), and otherwise the last rotation it had while it was
+//     both valid and trusted, held fixed. A joint that is replaced because its
+//     measurement went wrong (low, not missing) therefore fades in from its last
+//     good value, never from the corrupt measurement: showing 0.15 s of a leg swap
+//     or a jitter burst half-blended would defeat the repair.
+//     The fade INTO a replacement (fade_in_s, default 0.5 s) is longer than the fade
+//     back (crossfade_s, 0.15 s): the held value is the better guess for a short
+//     while (its error grows with the time since it was measured) and the database
+//     match is the better one later (its error does not grow). Measured, faults
+//     injected into CMU clips (docs/evaluation.md, docs/pipeline.md): faulty-frame
+//     error, leave-one-subject-out over the 67 shared clips, fade-in 0.15 / 0.5 / 1 /
+//     2 s / never (hold only) = 15.8 / 14.7 / 14.6 / 14.8 / 15.6 mm (raw 18.4);
+//     tests/test_pipeline.cpp (other clips of the same subjects in the database):
+//     74.8 / 72.3 / 76.3 % of raw at 0.15 / 0.5 / 1 s.
 //   * Smooth replacements. The replacement rotation of a joint is low-pass filtered
 //     (first-order, time constant smoothing_s) while the joint stays replaced, so a
 //     change of the best database sample does not jump. The filter starts at the
@@ -45,8 +58,13 @@ class LimitTable;
 class CapsuleBody;
 
 struct IntegratorConfig {
-  /// Duration of the cross-fade between measured and replaced, seconds. 0 = switch at once.
+  /// Duration of the cross-fade from a replacement back to the measurement once the
+  /// joint is trusted again, seconds. 0 = switch at once.
   float crossfade_s = 0.15f;
+  /// Duration of the fade from the joint's last trusted rotation (held) into the
+  /// replacement, seconds. 0 = switch at once. See the header comment for why this
+  /// is longer than crossfade_s.
+  float fade_in_s = 0.5f;
   /// Time constant of the first-order filter on replacement rotations, seconds. 0 = off.
   float smoothing_s = 0.06f;
   /// Clamp joints that show (part of) a replacement into the LimitTable.
@@ -91,6 +109,10 @@ class Integrator {
 
  private:
   void compose(const IntegratorInput& in, const Pose* candidate, Pose& out) const noexcept;
+  /// Measured, and believed: the source of a fade is the measurement only then.
+  static bool trusted(const IntegratorInput& in, std::size_t j) noexcept {
+    return (*in.measured_valid)[j] && !(*in.replace)[j];
+  }
   float penetration(const Pose& pose) const noexcept;
 
   const Skeleton* skeleton_ = nullptr;
@@ -138,7 +160,7 @@ void Integrator<Limits, Body>::compose(const IntegratorInput& in, const Pose* ca
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     const float w = weight_[ju];
-    const glm::quat& source = (*in.measured_valid)[ju] ? measured.local_rotations[ju] : held_[ju];
+    const glm::quat& source = trusted(in, ju) ? measured.local_rotations[ju] : held_[ju];
     if (w <= 0.f) {
       out.local_rotations[ju] = source;  // pass-through, bit-identical
       continue;
@@ -171,7 +193,8 @@ int Integrator<Limits, Body>::integrate(const IntegratorInput& in, Pose& out,
   POSEGRAFT_ASSERT(skeleton_ != nullptr, "Integrator used before construction with a skeleton");
   POSEGRAFT_ASSERT(in.measured && in.measured_valid && in.replace, "IntegratorInput pointers missing");
   const float dt = std::clamp(std::isfinite(in.dt_s) ? static_cast<float>(in.dt_s) : 0.f, 0.f, config_.max_dt_s);
-  const float step = config_.crossfade_s > 0.f ? dt / config_.crossfade_s : 1.f;
+  const float step_out = config_.crossfade_s > 0.f ? dt / config_.crossfade_s : 1.f;
+  const float step_in = config_.fade_in_s > 0.f ? dt / config_.fade_in_s : 1.f;
   alpha_ = config_.smoothing_s > 0.f ? 1.f - std::exp(-dt / config_.smoothing_s) : 1.f;
 
   // Blend weights: a fresh stream starts where it stands, without a fade-in.
@@ -183,9 +206,9 @@ int Integrator<Limits, Body>::integrate(const IntegratorInput& in, Pose& out,
     if (!started_) {
       w = target;
     } else if (w < target) {
-      w = std::min(target, w + step);
+      w = std::min(target, w + step_in);
     } else if (w > target) {
-      w = std::max(target, w - step);
+      w = std::max(target, w - step_out);
     }
     if (w > 0.f) any_replaced = true;
     if (w <= 0.f) filtering_[ju] = false;
@@ -194,7 +217,7 @@ int Integrator<Limits, Body>::integrate(const IntegratorInput& in, Pose& out,
 
   int used = -1;
   if (!any_replaced) {
-    // Nothing to graft: measured where valid, held elsewhere.
+    // Nothing blended in anywhere (w == 0 for every joint): measured where valid, held elsewhere.
     out.joint_count = joint_count_;
     for (int j = 0; j < joint_count_; ++j) {
       const auto ju = static_cast<std::size_t>(j);
@@ -236,8 +259,8 @@ int Integrator<Limits, Body>::integrate(const IntegratorInput& in, Pose& out,
       filtered_[ju] = filtering_[ju] ? math::slerp(filtered_[ju], target, alpha_) : target;
       filtering_[ju] = true;
     }
-    // A missing joint fades in from its last valid measurement, held fixed for the fade.
-    if ((*in.measured_valid)[ju]) held_[ju] = in.measured->local_rotations[ju];
+    // An untrusted joint fades in from its last trusted measurement, held fixed for the fade.
+    if (trusted(in, ju)) held_[ju] = in.measured->local_rotations[ju];
   }
   return used;
 }

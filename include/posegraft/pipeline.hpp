@@ -146,6 +146,11 @@ class Pipeline {
   std::array<Pose, kMaxTopK + 1> candidates_;
   std::array<const Pose*, kMaxTopK + 1> candidate_ptr_{};
   Pose previous_output_;
+  // Per joint the last valid measured rotation (identity before the first): what the
+  // confidence stage sees for a joint without a usable value. Deliberately not the
+  // output: the labels then depend on the sensor stream alone, so a disturbance of
+  // the output (a replacement, a fade) cannot feed back into later labels.
+  Pose last_valid_;
   bool have_previous_ = false;
   double last_time_s_ = 0.0;
   PipelineOutput out_;
@@ -176,6 +181,7 @@ void Pipeline<Components>::reset() noexcept {
   have_previous_ = false;
   last_time_s_ = 0.0;
   previous_output_ = Pose(joint_count_);
+  last_valid_ = Pose(joint_count_);
   out_ = PipelineOutput{};
   out_.pose = Pose(joint_count_);
 }
@@ -249,8 +255,9 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
     if (ok && !math::is_unit(q, 1e-5f)) q = math::normalize_or_identity(q);
     if (!ok) {
       clean_.state[ju] = JointState::missing;
-      q = have_previous_ ? previous_output_.local_rotations[ju] : math::identity();
+      q = last_valid_.local_rotations[ju];
     }
+    if (ok) last_valid_.local_rotations[ju] = q;
     valid_[ju] = ok;
   }
   if (!math::is_finite(clean_.pose.root_translation_m)) {
