@@ -390,9 +390,10 @@ TEST_CASE("Resumption: the step that ends a long flip or a freeze neither fires 
     const LimitTable limits = LimitTable::defaults_for(s);
     const int el = limb_of(limbs, false, true)->hinge;
     const auto ue = static_cast<std::size_t>(el);
-    // a 170-degree twist flip of the elbow for 1 s (longer than the 0.5 s latch), then undone
+    // a 170-degree twist flip of the elbow for 0.8 s (longer than the 0.5 s latch, within
+    // the 1 s the flip is remembered), then undone
     std::vector<Frame> flip = to_frames(synthetic_motion(s, 120));
-    for (std::size_t t = 30; t < 60; ++t)
+    for (std::size_t t = 30; t < 54; ++t)
       flip[t].pose.local_rotations[ue] = math::normalize_or_identity(flip[t].pose.local_rotations[ue] * math::from_axis_angle(limits.limit(el).axis, 170.f * kDeg));
     ConfidenceConfig off;
     off.resume_after_faults = false;
@@ -402,9 +403,9 @@ TEST_CASE("Resumption: the step that ends a long flip or a freeze neither fires 
     JointConfidence<> with(s, limits, on), without(s, limits, off);
     const std::vector<ConfidenceLabels> a = run(with, flip), b = run(without, flip);
     check_flagged(s, a[30], el, Cue::continuity);  // the flip itself
-    for (std::size_t t = 60; t < 120; ++t) CHECK(a[t].label[ue] == Label::confident);  // back: confident from the undo on
-    CHECK(b[60].label[ue] == Label::low);  // without the rule the undo latched as a new flip
-    CHECK(b[70].label[ue] == Label::low);
+    for (std::size_t t = 54; t < 120; ++t) CHECK(a[t].label[ue] == Label::confident);  // back: confident from the undo on
+    CHECK(b[54].label[ue] == Label::low);  // without the rule the undo latched as a new flip
+    CHECK(b[64].label[ue] == Label::low);
     // a frozen elbow for 20 frames, then tracked again
     std::vector<Frame> frozen = to_frames(synthetic_motion(s, 120));
     for (std::size_t t = 31; t < 50; ++t) frozen[t].pose.local_rotations[ue] = frozen[30].pose.local_rotations[ue];

@@ -173,7 +173,8 @@ struct ConfidenceConfig {
   float frozen_epsilon_rad = 1e-6f;
   /// Resumption (on by default): the step that ends a fault the cue has seen -- the step
   /// out of a frozen run, the step that undoes a recorded flip (also after the latch
-  /// expired) -- neither fires nor holds, and ends a running hold. Off, such a step fired
+  /// expired, for up to 2 x jump_latch_max_s after the flip) -- neither fires nor holds,
+  /// and ends a running hold. Off, such a step fired
   /// and held the joint low for continuity_hold_s on the tracker's first good frames
   /// again (and the undo of a flip longer than jump_latch_max_s latched as a new flip):
   /// on the faults injected into the shared CMU clips, most of the continuity cue's flags
@@ -280,6 +281,7 @@ class JointConfidence {
   std::array<glm::quat, kMaxJoints> latch_from_{};  ///< rotation before the flip
   std::array<glm::quat, kMaxJoints> flip_step_{};   ///< the last flip's step, conj(q_before) q_after
   std::array<float, kMaxJoints> flip_rad_{};        ///< its angle (0 = no flip recorded)
+  std::array<double, kMaxJoints> flip_until_s_{};   ///< the record is forgotten then
   std::array<bool, kMaxJoints> frozen_active_{};    ///< the frozen rule fired in the previous frame
   std::array<int, kMaxJoints> continuity_run_{};    ///< consecutive frames low by continuity
   std::array<bool, kMaxJoints> resumed_{};          ///< this frame's step was a resumption
@@ -487,6 +489,7 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
       // velocity across the step is the fault's, not the motion's).
       bool& resumed = resumed_[ju];
       resumed = c.resume_after_faults && step >= c.frozen_epsilon_rad && frozen_active_[ju];
+      if (flip_rad_[ju] > 0.f && now >= flip_until_s_[ju]) flip_rad_[ju] = 0.f;
       if (c.resume_after_faults && flip_rad_[ju] > 0.f && step >= 0.5f * flip_rad_[ju] &&
           math::angle(d * flip_step_[ju]) < 0.5f * flip_rad_[ju]) {
         resumed = true;
@@ -526,6 +529,11 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
           latch_until_s_[ju] = now + static_cast<double>(c.jump_latch_max_s);
           flip_step_[ju] = d;
           flip_rad_[ju] = step;
+          // The record outlives the latch (an undo after it still is an undo) but not
+          // for ever: state older than that must not change labels (a garbage step
+          // would otherwise turn some unrelated step seconds later into a "resumption";
+          // tests/test_pipeline_abuse.cpp checks recovery within 30 frames).
+          flip_until_s_[ju] = now + 2.0 * static_cast<double>(c.jump_latch_max_s);
         }
         if (latch_step_rad_[ju] > 0.f) cont = std::max(cont, 1.f);
       }
