@@ -145,8 +145,8 @@ TEST_CASE("Injected faults are repaired to at most 40% of the raw error", "[pipe
   WARN("faulty frames: " << faulty_frames << ", raw " << raw_mm << " mm, repaired " << ours_mm
                          << " mm (" << 100.0 * ours_mm / raw_mm << "%); clean frames: " << clean_frames << ", changed "
                          << clean_mm << " mm");
-  // Issue 5's goal is ours <= 40% of raw; measured here: 76% (docs/pipeline.md). The
+  // Issue 5's goal is ours <= 40% of raw; measured here: 72% (docs/pipeline.md). The
   // goal is NOT met; this bound guards the measured figure against regressions.
-  CHECK(ours_mm <= 0.85 * raw_mm);
+  CHECK(ours_mm <= 0.78 * raw_mm);
   CHECK(clean_mm <= 5.0);
 }
