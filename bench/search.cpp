@@ -2,6 +2,7 @@
 //
 //   posegraft-bench-search [--poses N] [--queries Q] [--json] [--methods a,b,...]
 //                          [--sequence-length L] [--seed S] [--data DIR]
+//                          [--leaf-size N] [--branching B]   (options of "default")
 //
 // Database: the CMU clips (the shared set when present, else the project's sample),
 // retargeted to Kinect v2, mirrored, 30 Hz. Held back for queries (not in the
@@ -47,6 +48,7 @@
 #include <memory>
 #include <random>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 using namespace posegraft;
@@ -56,6 +58,9 @@ using Clock = std::chrono::steady_clock;
 #include <time.h>
 
 namespace {
+
+// --leaf-size / --branching: options of the "default" method (experiments).
+BoxTreeSearch::Options g_default_options;
 
 struct Args {
   long long poses = 0;
@@ -96,6 +101,8 @@ Args parse(int argc, char** argv) {
     else if (k == "--seed") a.seed = static_cast<unsigned>(std::atoi(value().c_str()));
     else if (k == "--data") a.data = value();
     else if (k == "--cache") a.cache = value();
+    else if (k == "--leaf-size") g_default_options.leaf_size = std::atoi(value().c_str());
+    else if (k == "--branching") g_default_options.branching = std::atoi(value().c_str());
     else usage(("unknown argument " + k).c_str());
   }
   if (a.queries < 1 || a.sequence_length < 1 || a.poses < 0 || a.repeat < 1) usage("bad numbers");
@@ -227,8 +234,30 @@ class CodedBoxTree {
     return o;
   }
   const char* name() const noexcept {
-    return kCodes == BoxTreeSearch::BoxCodes::float32 ? "box_tree_float" : kCodes == BoxTreeSearch::BoxCodes::uint16 ? "box_tree_u16" : "box_tree_u8_boxes";
+    return kCodes == BoxTreeSearch::BoxCodes::float32 ? "box_tree_float"
+           : kCodes == BoxTreeSearch::BoxCodes::uint16 ? "box_tree_u16"
+                                                       : "box_tree_u8_boxes";
   }
+  std::size_t memory_bytes() const noexcept { return tree_.memory_bytes(); }
+  using Scratch = BoxTreeSearch::Scratch;
+  void search(const SearchQuery& q, TopK& out, Scratch& s) const noexcept { tree_.search(q, out, s); }
+  operator const BoxTreeSearch&() const noexcept { return tree_; }
+
+ private:
+  BoxTreeSearch tree_;
+};
+
+// The default with leaves of 4 samples and 16 children per node.
+class Leaf4BoxTree {
+ public:
+  explicit Leaf4BoxTree(const PoseDatabase& db) : tree_(db, options()) {}
+  static BoxTreeSearch::Options options() {
+    BoxTreeSearch::Options o = g_default_options;
+    o.leaf_size = 4;
+    o.branching = 16;
+    return o;
+  }
+  const char* name() const noexcept { return "box_tree_leaf4_b16"; }
   std::size_t memory_bytes() const noexcept { return tree_.memory_bytes(); }
   using Scratch = BoxTreeSearch::Scratch;
   void search(const SearchQuery& q, TopK& out, Scratch& s) const noexcept { tree_.search(q, out, s); }
@@ -279,7 +308,9 @@ MethodResult run_method(const std::string& method, const PoseDatabase& db, const
   MethodResult r;
   r.method = method;
   const Clock::time_point t0 = Clock::now();
-  auto index = std::make_shared<const Search>(db);
+  std::shared_ptr<const Search> index;
+  if constexpr (std::is_same<Search, BoxTreeSearch>::value) index = std::make_shared<const Search>(db, g_default_options);
+  else index = std::make_shared<const Search>(db);
   r.build_ms = ms_since(t0);
   r.memory_bytes = index->memory_bytes();
   r.search = index->name();
@@ -460,6 +491,7 @@ int main(int argc, char** argv) {
     else if (m == "box_tree_best_first") report(run_method<BestFirstBoxTree>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "box_tree_float") report(run_method<CodedBoxTree<BoxTreeSearch::BoxCodes::float32>>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "box_tree_u16") report(run_method<CodedBoxTree<BoxTreeSearch::BoxCodes::uint16>>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
+    else if (m == "box_tree_leaf4_b16") report(run_method<Leaf4BoxTree>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "box_tree_u8_boxes") report(run_method<CodedBoxTree<BoxTreeSearch::BoxCodes::uint8>>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "run_boxes") report(run_method<RunBoxSearch>("run_boxes", db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "flann_seeded") report(run_method<FlannSeededBoxTreeSearch>("flann_seeded", db, cases, previous, false, args.repeat), reference, db, args.json);

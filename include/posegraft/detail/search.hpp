@@ -516,6 +516,8 @@ struct ByteCodeQuery {
 };
 
 inline constexpr int kByteGapCap = 181;
+/// Blocks of 16 dimensions between early-exit checks of the byte kernels.
+inline constexpr int kByteExitBlocks = 3;
 
 inline float byte_box_lower_bound_portable(const std::uint8_t* box, const ByteCodeQuery& q, int stride, float bound) noexcept {
   std::int64_t sum = 0;
@@ -528,7 +530,7 @@ inline float byte_box_lower_bound_portable(const std::uint8_t* box, const ByteCo
       const int g = std::min(kByteGapCap, std::max({int{lo[i]} - int{q.t_ceil[d]}, int{q.t_floor[d]} - int{hi[i]}, 0}));
       sum += std::int64_t{q.w[d]} * g * g;
     }
-    if ((b + 1) % 3 == 0 && 16 * (b + 1) < stride) {
+    if ((b + 1) % kByteExitBlocks == 0 && 16 * (b + 1) < stride) {
       const float partial = static_cast<float>(sum) * q.scale;
       if (partial > bound) return partial;
     }
@@ -558,7 +560,7 @@ inline float byte_box_lower_bound_generic(const std::uint8_t* box, const ByteCod
     const __m128i w1 = _mm_load_si128(reinterpret_cast<const __m128i*>(q.w + 16 * b + 8));
     acc = _mm_add_epi32(acc, _mm_madd_epi16(_mm_mullo_epi16(g0, g0), w0));
     acc = _mm_add_epi32(acc, _mm_madd_epi16(_mm_mullo_epi16(g1, g1), w1));
-    if ((b + 1) % 3 == 0 && 16 * (b + 1) < stride) {
+    if ((b + 1) % kByteExitBlocks == 0 && 16 * (b + 1) < stride) {
       const float partial = static_cast<float>(hsum_epi32_sse(acc)) * q.scale;
       if (partial > bound) return partial;
     }
@@ -578,24 +580,47 @@ __attribute__((target("avx2"))) inline int hsum_epi32_avx2(__m256i a) noexcept {
   s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0xB1));
   return _mm_cvtsi128_si32(s);
 }
+// One block of 16 dimensions of the byte kernels (box: 16 lower then 16 upper codes;
+// row: 16 codes, its upper code c + 1 folded into t_floor_1).
+__attribute__((target("avx2"))) inline __m256i byte_box_block_avx2(__m256i acc, const std::uint8_t* box, const ByteCodeQuery& q,
+                                                                   int b) noexcept {
+  const __m128i lo = _mm_loadu_si128(reinterpret_cast<const __m128i*>(box + 32 * b));
+  const __m128i hi = _mm_loadu_si128(reinterpret_cast<const __m128i*>(box + 32 * b + 16));
+  const __m128i tc = _mm_load_si128(reinterpret_cast<const __m128i*>(q.t_ceil + 16 * b));
+  const __m128i tf = _mm_load_si128(reinterpret_cast<const __m128i*>(q.t_floor + 16 * b));
+  const __m128i cap = _mm_set1_epi8(static_cast<char>(kByteGapCap));
+  const __m256i g = _mm256_cvtepu8_epi16(_mm_min_epu8(_mm_or_si128(_mm_subs_epu8(lo, tc), _mm_subs_epu8(tf, hi)), cap));
+  const __m256i w = _mm256_load_si256(reinterpret_cast<const __m256i*>(q.w + 16 * b));
+  return _mm256_add_epi32(acc, _mm256_madd_epi16(_mm256_mullo_epi16(g, g), w));
+}
+__attribute__((target("avx2"))) inline __m256i byte_row_block_avx2(__m256i acc, const std::uint8_t* row, const ByteCodeQuery& q,
+                                                                   const std::uint8_t* t_floor_1, int b) noexcept {
+  const __m128i c = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + 16 * b));
+  const __m128i tc = _mm_load_si128(reinterpret_cast<const __m128i*>(q.t_ceil + 16 * b));
+  const __m128i tf = _mm_load_si128(reinterpret_cast<const __m128i*>(t_floor_1 + 16 * b));
+  const __m128i cap = _mm_set1_epi8(static_cast<char>(kByteGapCap));
+  const __m256i g = _mm256_cvtepu8_epi16(_mm_min_epu8(_mm_or_si128(_mm_subs_epu8(c, tc), _mm_subs_epu8(tf, c)), cap));
+  const __m256i w = _mm256_load_si256(reinterpret_cast<const __m256i*>(q.w + 16 * b));
+  return _mm256_add_epi32(acc, _mm256_madd_epi16(_mm256_mullo_epi16(g, g), w));
+}
+// Unrolled by the exit-check period (kByteExitBlocks = 3); checks at the same blocks as
+// the portable kernels, hence the same bits.
+static_assert(kByteExitBlocks == 3, "byte_box_lower_bound_avx2 is unrolled by 3 blocks");
 __attribute__((target("avx2"))) inline float byte_box_lower_bound_avx2(const std::uint8_t* box, const ByteCodeQuery& q, int stride,
                                                                         float bound) noexcept {
-  const __m128i cap = _mm_set1_epi8(static_cast<char>(kByteGapCap));
   __m256i acc = _mm256_setzero_si256();
   const int blocks = (stride + 15) / 16;
-  for (int b = 0; b < blocks; ++b) {
-    const __m128i lo = _mm_loadu_si128(reinterpret_cast<const __m128i*>(box + 32 * b));
-    const __m128i hi = _mm_loadu_si128(reinterpret_cast<const __m128i*>(box + 32 * b + 16));
-    const __m128i tc = _mm_load_si128(reinterpret_cast<const __m128i*>(q.t_ceil + 16 * b));
-    const __m128i tf = _mm_load_si128(reinterpret_cast<const __m128i*>(q.t_floor + 16 * b));
-    const __m256i g = _mm256_cvtepu8_epi16(_mm_min_epu8(_mm_or_si128(_mm_subs_epu8(lo, tc), _mm_subs_epu8(tf, hi)), cap));
-    const __m256i w = _mm256_load_si256(reinterpret_cast<const __m256i*>(q.w + 16 * b));
-    acc = _mm256_add_epi32(acc, _mm256_madd_epi16(_mm256_mullo_epi16(g, g), w));
-    if ((b + 1) % 3 == 0 && 16 * (b + 1) < stride) {
+  int b = 0;
+  for (; b + 3 <= blocks; b += 3) {
+    acc = byte_box_block_avx2(acc, box, q, b);
+    acc = byte_box_block_avx2(acc, box, q, b + 1);
+    acc = byte_box_block_avx2(acc, box, q, b + 2);
+    if (b + 3 < blocks) {
       const float partial = static_cast<float>(hsum_epi32_avx2(acc)) * q.scale;
       if (partial > bound) return partial;
     }
   }
+  for (; b < blocks; ++b) acc = byte_box_block_avx2(acc, box, q, b);
   return static_cast<float>(hsum_epi32_avx2(acc)) * q.scale;
 }
 #endif
@@ -614,7 +639,7 @@ inline float byte_row_lower_bound_portable(const std::uint8_t* row, const ByteCo
       const int g = std::min(kByteGapCap, std::max({c - int{q.t_ceil[d]}, int{t_floor_1[d]} - c, 0}));
       sum += std::int64_t{q.w[d]} * g * g;
     }
-    if ((b + 1) % 3 == 0 && 16 * (b + 1) < stride) {
+    if ((b + 1) % kByteExitBlocks == 0 && 16 * (b + 1) < stride) {
       const float partial = static_cast<float>(sum) * q.scale;
       if (partial > bound) return partial;
     }
@@ -639,7 +664,7 @@ inline float byte_row_lower_bound_generic(const std::uint8_t* row, const ByteCod
     const __m128i w1 = _mm_load_si128(reinterpret_cast<const __m128i*>(q.w + 16 * b + 8));
     acc = _mm_add_epi32(acc, _mm_madd_epi16(_mm_mullo_epi16(g0, g0), w0));
     acc = _mm_add_epi32(acc, _mm_madd_epi16(_mm_mullo_epi16(g1, g1), w1));
-    if ((b + 1) % 3 == 0 && 16 * (b + 1) < stride) {
+    if ((b + 1) % kByteExitBlocks == 0 && 16 * (b + 1) < stride) {
       const float partial = static_cast<float>(hsum_epi32_sse(acc)) * q.scale;
       if (partial > bound) return partial;
     }
@@ -656,21 +681,19 @@ inline float byte_row_lower_bound_generic(const std::uint8_t* row, const ByteCod
 #ifdef POSEGRAFT_AVX2_DISPATCH
 __attribute__((target("avx2"))) inline float byte_row_lower_bound_avx2(const std::uint8_t* row, const ByteCodeQuery& q,
                                                                         const std::uint8_t* t_floor_1, int stride, float bound) noexcept {
-  const __m128i cap = _mm_set1_epi8(static_cast<char>(kByteGapCap));
   __m256i acc = _mm256_setzero_si256();
   const int blocks = (stride + 15) / 16;
-  for (int b = 0; b < blocks; ++b) {
-    const __m128i c = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + 16 * b));
-    const __m128i tc = _mm_load_si128(reinterpret_cast<const __m128i*>(q.t_ceil + 16 * b));
-    const __m128i tf = _mm_load_si128(reinterpret_cast<const __m128i*>(t_floor_1 + 16 * b));
-    const __m256i g = _mm256_cvtepu8_epi16(_mm_min_epu8(_mm_or_si128(_mm_subs_epu8(c, tc), _mm_subs_epu8(tf, c)), cap));
-    const __m256i w = _mm256_load_si256(reinterpret_cast<const __m256i*>(q.w + 16 * b));
-    acc = _mm256_add_epi32(acc, _mm256_madd_epi16(_mm256_mullo_epi16(g, g), w));
-    if ((b + 1) % 3 == 0 && 16 * (b + 1) < stride) {
+  int b = 0;
+  for (; b + 3 <= blocks; b += 3) {
+    acc = byte_row_block_avx2(acc, row, q, t_floor_1, b);
+    acc = byte_row_block_avx2(acc, row, q, t_floor_1, b + 1);
+    acc = byte_row_block_avx2(acc, row, q, t_floor_1, b + 2);
+    if (b + 3 < blocks) {
       const float partial = static_cast<float>(hsum_epi32_avx2(acc)) * q.scale;
       if (partial > bound) return partial;
     }
   }
+  for (; b < blocks; ++b) acc = byte_row_block_avx2(acc, row, q, t_floor_1, b);
   return static_cast<float>(hsum_epi32_avx2(acc)) * q.scale;
 }
 #endif
@@ -768,6 +791,7 @@ class BoxTreeSearch {
     int node;
     float bound;
   };
+
   /// Per-solver scratch of the best-first traversal: room for every node (each is
   /// pushed at most once), allocated at setup.
   struct Scratch {
