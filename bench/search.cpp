@@ -247,17 +247,19 @@ class CodedBoxTree {
   BoxTreeSearch tree_;
 };
 
-// The default with leaves of 4 samples and 16 children per node.
-class Leaf4BoxTree {
+// The default with fixed leaf size and branching (the default chooses them by
+// database size).
+template <int kLeaf, int kBranching>
+class FixedShapeBoxTree {
  public:
-  explicit Leaf4BoxTree(const PoseDatabase& db) : tree_(db, options()) {}
+  explicit FixedShapeBoxTree(const PoseDatabase& db) : tree_(db, options()) {}
   static BoxTreeSearch::Options options() {
     BoxTreeSearch::Options o = g_default_options;
-    o.leaf_size = 4;
-    o.branching = 16;
+    o.leaf_size = kLeaf;
+    o.branching = kBranching;
     return o;
   }
-  const char* name() const noexcept { return "box_tree_leaf4_b16"; }
+  const char* name() const noexcept { return kLeaf == 4 ? "box_tree_leaf4_b16" : "box_tree_leaf8_b8"; }
   std::size_t memory_bytes() const noexcept { return tree_.memory_bytes(); }
   using Scratch = BoxTreeSearch::Scratch;
   void search(const SearchQuery& q, TopK& out, Scratch& s) const noexcept { tree_.search(q, out, s); }
@@ -491,7 +493,8 @@ int main(int argc, char** argv) {
     else if (m == "box_tree_best_first") report(run_method<BestFirstBoxTree>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "box_tree_float") report(run_method<CodedBoxTree<BoxTreeSearch::BoxCodes::float32>>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "box_tree_u16") report(run_method<CodedBoxTree<BoxTreeSearch::BoxCodes::uint16>>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
-    else if (m == "box_tree_leaf4_b16") report(run_method<Leaf4BoxTree>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
+    else if (m == "box_tree_leaf4_b16") report(run_method<FixedShapeBoxTree<4, 16>>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
+    else if (m == "box_tree_leaf8_b8") report(run_method<FixedShapeBoxTree<8, 8>>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "box_tree_u8_boxes") report(run_method<CodedBoxTree<BoxTreeSearch::BoxCodes::uint8>>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "run_boxes") report(run_method<RunBoxSearch>("run_boxes", db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "flann_seeded") report(run_method<FlannSeededBoxTreeSearch>("flann_seeded", db, cases, previous, false, args.repeat), reference, db, args.json);

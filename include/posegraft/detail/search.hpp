@@ -759,14 +759,16 @@ class BoxTreeSearch {
   /// (the database's extent), rounded outwards (measured: docs/benchmarks.md).
   enum class BoxCodes : unsigned char { float32, uint16, uint8 };
   struct Options {
-    /// Samples per leaf run (measured: docs/benchmarks.md).
-    int leaf_size = 8;
+    /// Samples per leaf run; 0 = by database size: 8, or 4 from kLargeDatabase samples
+    /// (measured: docs/benchmarks.md).
+    int leaf_size = 0;
     /// How a node's runs are split in two (measured: docs/benchmarks.md).
     Split split = Split::far_pair;
     /// Children per node, a power of two: the binary split tree is flattened so that
     /// the boxes of a node's children are contiguous and scanned in one pass
-    /// (measured: docs/benchmarks.md).
-    int branching = 8;
+    /// (measured: docs/benchmarks.md); 0 = by database size: 8, or 16 from
+    /// kLargeDatabase samples.
+    int branching = 0;
     /// Best-first also when warm-start hints exist (measured: docs/benchmarks.md).
     bool best_first_always = false;
     /// Box storage (measured: docs/benchmarks.md).
@@ -775,6 +777,11 @@ class BoxTreeSearch {
     /// lower bound is checked before the float distance (measured: docs/benchmarks.md).
     bool byte_rows = true;
   };
+
+  /// From this many samples the automatic options take leaves of 4 and 16 children:
+  /// the tighter boxes of smaller leaves pay for their number in a dense database
+  /// (1M: p99 -35%), not in a small one (25k/100k: median +25-60%).
+  static constexpr int kLargeDatabase = 500000;
 
   explicit BoxTreeSearch(const PoseDatabase& db) : BoxTreeSearch(db, Options{}) {}
   BoxTreeSearch(const PoseDatabase& db, Options options);
@@ -924,8 +931,9 @@ inline void box_union(float* box, const float* other, int stride) noexcept {
 
 inline BoxTreeSearch::BoxTreeSearch(const PoseDatabase& db, Options options)
     : db_(&db), options_(options), stride_(db.feature_stride()) {
-  if (options_.leaf_size < 1) options_.leaf_size = 1;
   const int n = db.sample_count();
+  if (options_.leaf_size < 1) options_.leaf_size = n >= kLargeDatabase ? 4 : 8;
+  if (options_.branching < 1) options_.branching = n >= kLargeDatabase ? 16 : 8;
   if (n == 0) return;
   // Runs: consecutive samples linked by successor(), cut every leaf_size samples.
   std::vector<Run> runs;
