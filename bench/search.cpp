@@ -26,10 +26,11 @@
 // the fastest of --repeat (3) runs of the same solve from the same solver state --
 // (p99 over all queries, first queries of sequences included), the median of first queries,
 // recall@1 against brute force (a hit = the same sample or the same cost), index
-// build time and bytes, rows and boxes evaluated per query. --json prints one JSON
-// object per method per line (keys: method, poses, queries, median_us, p99_us,
-// mean_us, first_query_median_us, recall_at_1, build_ms, memory_bytes,
-// database_bytes, rows_per_query, boxes_per_query).
+// build time and bytes, rows (float distances), boxes and byte-row bounds evaluated
+// per query. --json prints one JSON object per method per line (keys: method, poses,
+// queries, median_us, p99_us, mean_us, first_query_median_us, recall_at_1, build_ms,
+// memory_bytes, database_bytes, rows_per_query, boxes_per_query,
+// row_bounds_per_query, feature_floats, wall_median_us, wall_p99_us).
 #include <posegraft/io/bvh.hpp>
 #include <posegraft/layouts.hpp>
 #include <posegraft/pose_database.hpp>
@@ -72,7 +73,9 @@ struct Args {
   unsigned seed = 1;
   std::string data;
   std::string cache;
-  std::string methods = "brute_force,default,run_boxes,flann_seeded,flann_pca_candidates,flann_kdtree_exact,flann_kdtree_approx";
+  std::string methods =
+      "brute_force,default,box_tree_float,box_tree_u16,box_tree_u8_boxes,box_tree_leaf8_b8,box_tree_leaf4_b16,run_boxes,flann_seeded,"
+      "flann_pca_candidates,flann_kdtree_exact,flann_kdtree_approx";
 };
 
 [[noreturn]] void usage(const char* why) {
@@ -222,7 +225,8 @@ class BestFirstBoxTree {
 };
 
 // The default tree with another box storage (BoxTreeSearch::BoxCodes), to measure
-// what the codes buy.
+// what the codes buy. box_tree_float is the previous default exactly (float boxes,
+// leaves of 8 samples, 8 children, no byte rows).
 template <BoxTreeSearch::BoxCodes kCodes, bool kByteRows = false>
 class CodedBoxTree {
  public:
@@ -231,6 +235,7 @@ class CodedBoxTree {
     BoxTreeSearch::Options o;
     o.box_codes = kCodes;
     o.byte_rows = kByteRows;
+    if (kCodes == BoxTreeSearch::BoxCodes::float32) o.leaf_size = o.branching = 8;
     return o;
   }
   const char* name() const noexcept {
