@@ -13,7 +13,8 @@ import json
 import math
 import sys
 
-COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#17becf"]
+COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#17becf",
+           "#bcbd22", "#000000", "#aec7e8", "#ff9896", "#98df8a", "#c5b0d5"]
 
 
 def main():
@@ -21,6 +22,7 @@ def main():
     ap.add_argument("inputs", nargs="+")
     ap.add_argument("-o", "--output", required=True)
     ap.add_argument("--title", default="Eq. 1 search: time per query (thread CPU time) vs database size")
+    ap.add_argument("--methods", default="", help="comma-separated methods to plot (default: all)")
     args = ap.parse_args()
 
     series = {}  # method -> {poses: (median, p99)}
@@ -31,6 +33,8 @@ def main():
                 if not line.startswith("{"):
                     continue
                 r = json.loads(line)
+                if args.methods and r["method"] not in args.methods.split(","):
+                    continue
                 series.setdefault(r["method"], {})[int(r["poses"])] = (float(r["median_us"]), float(r["p99_us"]))
     if not series:
         sys.exit("no JSON lines found")

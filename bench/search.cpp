@@ -74,7 +74,7 @@ struct Args {
   std::string data;
   std::string cache;
   std::string methods =
-      "brute_force,default,box_tree_float,box_tree_u16,box_tree_u8_boxes,box_tree_leaf8_b8,box_tree_leaf4_b16,run_boxes,flann_seeded,"
+      "brute_force,default,box_tree_float,box_tree_u16,box_tree_u8_boxes,box_tree_u8_rows,box_tree_leaf8_b8,box_tree_leaf4_b16,run_boxes,flann_seeded,"
       "flann_pca_candidates,flann_kdtree_exact,flann_kdtree_approx";
 };
 
@@ -227,7 +227,7 @@ class BestFirstBoxTree {
 // The default tree with another box storage (BoxTreeSearch::BoxCodes), to measure
 // what the codes buy. box_tree_float is the previous default exactly (float boxes,
 // leaves of 8 samples, 8 children, no byte rows).
-template <BoxTreeSearch::BoxCodes kCodes, bool kByteRows = false>
+template <BoxTreeSearch::BoxCodes kCodes, int kByteRows = 0>
 class CodedBoxTree {
  public:
   explicit CodedBoxTree(const PoseDatabase& db) : tree_(db, options()) {}
@@ -241,6 +241,7 @@ class CodedBoxTree {
   const char* name() const noexcept {
     return kCodes == BoxTreeSearch::BoxCodes::float32 ? "box_tree_float"
            : kCodes == BoxTreeSearch::BoxCodes::uint16 ? "box_tree_u16"
+           : kByteRows > 0                             ? "box_tree_u8_rows"
                                                        : "box_tree_u8_boxes";
   }
   std::size_t memory_bytes() const noexcept { return tree_.memory_bytes(); }
@@ -500,6 +501,7 @@ int main(int argc, char** argv) {
     else if (m == "box_tree_u16") report(run_method<CodedBoxTree<BoxTreeSearch::BoxCodes::uint16>>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "box_tree_leaf4_b16") report(run_method<FixedShapeBoxTree<4, 16>>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "box_tree_leaf8_b8") report(run_method<FixedShapeBoxTree<8, 8>>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
+    else if (m == "box_tree_u8_rows") report(run_method<CodedBoxTree<BoxTreeSearch::BoxCodes::uint8, 1>>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "box_tree_u8_boxes") report(run_method<CodedBoxTree<BoxTreeSearch::BoxCodes::uint8>>(m, db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "run_boxes") report(run_method<RunBoxSearch>("run_boxes", db, cases, previous, false, args.repeat), reference, db, args.json);
     else if (m == "flann_seeded") report(run_method<FlannSeededBoxTreeSearch>("flann_seeded", db, cases, previous, false, args.repeat), reference, db, args.json);

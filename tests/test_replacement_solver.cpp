@@ -255,7 +255,7 @@ TEST_CASE("Default search over several leaf sizes, splits, branchings and traver
     o.best_first_always = leaf == 64;
     // every box storage, byte rows on and off
     o.box_codes = variant / 4 == 0 ? Codes::float32 : (variant / 4 == 1 ? Codes::uint16 : Codes::uint8);
-    o.byte_rows = variant / 4 == 3;
+    o.byte_rows = variant / 4 == 3 ? 1 : 0;
     INFO("leaf " << leaf << ", variant " << variant);
     ReplacementSolver<BoxTreeSearch> solver(d.db, std::make_shared<const BoxTreeSearch>(d.db, o));
     int mismatches = 0;

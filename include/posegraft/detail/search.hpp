@@ -773,9 +773,11 @@ class BoxTreeSearch {
     bool best_first_always = false;
     /// Box storage (measured: docs/benchmarks.md).
     BoxCodes box_codes = BoxCodes::uint8;
-    /// With byte boxes: byte codes of every row too (one byte per dimension), whose
-    /// lower bound is checked before the float distance (measured: docs/benchmarks.md).
-    bool byte_rows = true;
+    /// With byte boxes: byte codes of every row too (one byte per dimension, 144 B
+    /// per sample), whose lower bound is checked before the float distance. 1 = on,
+    /// 0 = off, -1 = on when leaves have 8 samples or more (with leaves of 4 they saved
+    /// nothing measurable: docs/benchmarks.md).
+    int byte_rows = -1;
   };
 
   /// From this many samples the automatic options take leaves of 4 and 16 children:
@@ -1013,7 +1015,8 @@ inline BoxTreeSearch::BoxTreeSearch(const PoseDatabase& db, Options options)
   if (options_.box_codes == BoxCodes::float32) return;
   if (options_.box_codes == BoxCodes::uint8) encode_boxes(codes8_);
   else encode_boxes(codes16_);
-  if (options_.box_codes == BoxCodes::uint8 && options_.byte_rows) {
+  if (options_.byte_rows < 0) options_.byte_rows = options_.leaf_size >= 8 ? 1 : 0;
+  if (options_.box_codes == BoxCodes::uint8 && options_.byte_rows > 0) {
     // c = floor((x - base) / step - 1e-7): the row lies in [c, c + 1 + 1e-7] in codes
     // (the double rounding is ~1e-11 codes). The query's floor(t' - 1e-6) has the
     // larger margin, so the upper gap floor(t' - 1e-6) - 1 - c stays below the real one.
