@@ -28,6 +28,18 @@ struct Setup {
   std::array<bool, kMaxJoints> valid{};
   std::array<bool, kMaxJoints> replace{};
   Setup() { valid.fill(true); }
+  /// One frame's IntegratorInput over this setup's valid/replace arrays.
+  IntegratorInput input(const Pose& measured, const Pose* const* candidates, int candidate_count = 1,
+                        double dt_s = 1.0 / 30.0) const {
+    IntegratorInput in;
+    in.dt_s = dt_s;
+    in.measured = &measured;
+    in.measured_valid = &valid;
+    in.replace = &replace;
+    in.candidates = candidates;
+    in.candidate_count = candidate_count;
+    return in;
+  }
 };
 
 }  // namespace
@@ -47,13 +59,7 @@ TEST_CASE("Measured joints pass through bit-identical when nothing is replaced",
     // Some joints are replaced, the others must come out exactly as measured.
     s.replace.fill(false);
     if (f >= 50 && f < 120) s.replace[static_cast<std::size_t>(s.skeleton.index_of("ElbowLeft"))] = true;
-    IntegratorInput in;
-    in.dt_s = 1.0 / 30.0;
-    in.measured = &measured;
-    in.measured_valid = &s.valid;
-    in.replace = &s.replace;
-    in.candidates = candidates;
-    in.candidate_count = 1;
+    const IntegratorInput in = s.input(measured, candidates);
     Pose out;
     integrator.integrate(in, out, weight);
     CHECK(out.root_translation_m == measured.root_translation_m);
@@ -87,13 +93,7 @@ TEST_CASE("A switch cross-fades: no joint moves more per frame than the fade all
   for (int f = 0; f < 60; ++f) {
     s.replace.fill(false);
     s.replace[eu] = f >= 10 && f < 35;
-    IntegratorInput in;
-    in.dt_s = dt;
-    in.measured = &measured;
-    in.measured_valid = &s.valid;
-    in.replace = &s.replace;
-    in.candidates = candidates;
-    in.candidate_count = 1;
+    const IntegratorInput in = s.input(measured, candidates, 1, dt);
     Pose out;
     integrator.integrate(in, out, weight);
     if (have_previous) {
@@ -133,12 +133,7 @@ TEST_CASE("Replaced joints are clamped into the LimitTable", "[integrator]") {
       candidate.local_rotations[static_cast<std::size_t>(j)] = random_small_rotation(rng, 3.f);
     const Pose* candidates[] = {&candidate};
     s.replace.fill(true);
-    IntegratorInput in;
-    in.measured = &measured;
-    in.measured_valid = &s.valid;
-    in.replace = &s.replace;
-    in.candidates = candidates;
-    in.candidate_count = 1;
+    const IntegratorInput in = s.input(measured, candidates);
     Pose out;
     integrator.integrate(in, out, weight);
     for (int j = 0; j < s.skeleton.joint_count(); ++j) {
@@ -177,12 +172,7 @@ TEST_CASE("A self-penetrating candidate gives way to one that is not", "[integra
   s.replace.fill(false);
   s.replace[static_cast<std::size_t>(shoulder)] = true;
   s.replace[static_cast<std::size_t>(elbow)] = true;
-  IntegratorInput in;
-  in.measured = &measured;
-  in.measured_valid = &s.valid;
-  in.replace = &s.replace;
-  in.candidates = candidates;
-  in.candidate_count = 2;
+  const IntegratorInput in = s.input(measured, candidates, 2);
   Pose out;
   std::array<float, kMaxJoints> weight{};
   CHECK(integrator.integrate(in, out, weight) == 1);
@@ -209,13 +199,7 @@ TEST_CASE("A missing joint fades in from its last valid measurement", "[integrat
     s.valid[knee] = !missing;
     s.replace[knee] = missing;
     if (missing) measured.local_rotations[knee] = math::quat_wxyz(0.f, 0.f, 0.f, 0.f);  // garbage from the sensor
-    IntegratorInput in;
-    in.dt_s = 1.0 / 30.0;
-    in.measured = &measured;
-    in.measured_valid = &s.valid;
-    in.replace = &s.replace;
-    in.candidates = candidates;
-    in.candidate_count = 1;
+    const IntegratorInput in = s.input(measured, candidates);
     integrator.integrate(in, out, weight);
     CHECK(math::is_unit(out.local_rotations[knee]));
     if (f == 2) {
@@ -246,13 +230,7 @@ TEST_CASE("A joint replaced for a wrong measurement fades in from its last trust
     const bool low = f >= 3 && f < 12;  // valid (reported) but not believed
     measured.local_rotations[elbow] = low ? wrong : trusted;
     s.replace[elbow] = low;
-    IntegratorInput in;
-    in.dt_s = 1.0 / 30.0;
-    in.measured = &measured;
-    in.measured_valid = &s.valid;
-    in.replace = &s.replace;
-    in.candidates = candidates;
-    in.candidate_count = 1;
+    const IntegratorInput in = s.input(measured, candidates);
     integrator.integrate(in, out, weight);
     if (low) {
       // On the great arc from the trusted value to the candidate: w of the way along it.
@@ -266,13 +244,7 @@ TEST_CASE("A joint replaced for a wrong measurement fades in from its last trust
   CHECK(weight[elbow] > 0.f);
   for (int f = 0; f < 6; ++f) {
     s.replace[elbow] = false;
-    IntegratorInput in;
-    in.dt_s = 1.0 / 30.0;
-    in.measured = &measured;
-    in.measured_valid = &s.valid;
-    in.replace = &s.replace;
-    in.candidates = candidates;
-    in.candidate_count = 1;
+    const IntegratorInput in = s.input(measured, candidates);
     integrator.integrate(in, out, weight);
   }
   CHECK(weight[elbow] == 0.f);
