@@ -1,11 +1,15 @@
 // posegraft-bench-pipeline: per-frame cost of Pipeline::process on the Kinect v2 layout.
 //
-//   posegraft-bench-pipeline [--data DIR] [--repeat N]
+//   posegraft-bench-pipeline [--data DIR] [--repeat N] [--input NAME] [--database CACHE]
 //
 // Database: every CMU clip of DIR (default: ../shared/data/mocap/cmu when present,
 // else the sample clips) except the held-out one, retargeted to kinect_v2, 30 fps,
-// mirrored. Input: the held-out clip (the last file) at 30 fps with injected faults
-// (eval::inject_faults, seed 1). Every frame is timed; the sequence is replayed N times
+// mirrored. Input: the held-out clip (NAME, default the last file) at 30 fps with
+// injected faults (eval::inject_faults, seed 1). --database CACHE loads a kinect_v2
+// PoseDatabase cache instead (e.g. the 1M-pose database that posegraft-bench-search
+// --poses 1000000 --cache CACHE writes; its held-back clips 07_12, 09_05, 06_15, 05_08,
+// 13_30 are not in it, so take NAME from those); limits are learned from DIR's other
+// clips either way. Every frame is timed; the sequence is replayed N times
 // (reset() between replays, so each replay's first frame -- no warm start -- is in the
 // figures). Baseline in the same run: JointConfidence::evaluate alone on the same
 // frames. Prints median / p99 / max in microseconds and the ratio to the baseline.
@@ -33,24 +37,39 @@ int main(int argc, char** argv) try {
   std::string dir = std::string(POSEGRAFT_SHARED_DATA_DIR) + "/mocap/cmu";
   if (!fs::is_directory(dir)) dir = std::string(POSEGRAFT_SAMPLE_DATA_DIR) + "/cmu";
   int repeat = 20;
-  for (int i = 1; i + 1 < argc; i += 2) {
+  std::string input_name, cache;
+  for (int i = 1; i < argc; i += 2) {
     const std::string a = argv[i];
+    if (i + 1 >= argc) throw Error("", 0, "option " + a + " needs a value");
     if (a == "--data") dir = argv[i + 1];
     else if (a == "--repeat") repeat = std::max(1, std::atoi(argv[i + 1]));
+    else if (a == "--input") input_name = argv[i + 1];
+    else if (a == "--database") cache = argv[i + 1];
+    else throw Error("", 0, "unknown option " + a + " (options: --data DIR --repeat N --input NAME --database CACHE)");
   }
   std::vector<std::string> files;
   for (const auto& e : fs::directory_iterator(dir))
     if (e.path().extension() == ".bvh") files.push_back(e.path().string());
   std::sort(files.begin(), files.end());
   if (files.size() < 2) throw Error(dir, 0, "need at least two .bvh files");
+  std::size_t input_index = files.size() - 1;
+  if (!input_name.empty()) {
+    const auto it = std::find_if(files.begin(), files.end(), [&](const std::string& f) { return fs::path(f).stem().string() == input_name; });
+    if (it == files.end()) throw Error(dir, 0, "no clip " + input_name + ".bvh");
+    input_index = static_cast<std::size_t>(it - files.begin());
+  }
   const Skeleton layout = layouts::kinect_v2();
   const JointMap map = cmu_joint_map(layout);
   std::vector<Motion> clips;
-  for (std::size_t i = 0; i + 1 < files.size(); ++i) clips.push_back(retarget(io::read_bvh(files[i]).motion, layout, map));
-  Motion held = retarget(io::read_bvh(files.back()).motion, layout, map);
+  for (std::size_t i = 0; i < files.size(); ++i)
+    if (i != input_index) clips.push_back(retarget(io::read_bvh(files[i]).motion, layout, map));
+  Motion held = retarget(io::read_bvh(files[input_index]).motion, layout, map);
   held.frames.erase(held.frames.begin());
   held = resample(held, 30.0);
-  const PoseDatabase database = PoseDatabase::build(layout, clips);
+  const PoseDatabase database = cache.empty() ? PoseDatabase::build(layout, clips) : PoseDatabase::load(cache);
+  if (database.joint_count() != layout.joint_count()) throw Error(cache, 0, "not a kinect_v2 database");
+  for (int j = 0; j < layout.joint_count(); ++j)
+    if (database.skeleton().joint_name(j) != layout.joint_name(j)) throw Error(cache, 0, "not a kinect_v2 database (joint " + layout.joint_name(j) + ")");
   LearnOptions learn;
   learn.widen_only = true;
   learn.skip_leading_frames = 5;
@@ -80,9 +99,11 @@ int main(int argc, char** argv) try {
   }
   const double m = percentile(ours, 0.5), p99 = percentile(ours, 0.99), mx = percentile(ours, 1.0);
   const double bm = percentile(base, 0.5), bp99 = percentile(base, 0.99);
-  std::printf("database: %d poses (%zu clips of %s, kinect_v2, 30 fps, mirrored); input %s, %zu frames x %d replays\n",
-              database.sample_count(), clips.size(), dir.c_str(), fs::path(files.back()).filename().string().c_str(),
-              input.frames.size(), repeat);
+  if (cache.empty())
+    std::printf("database: %d poses (%zu clips of %s, kinect_v2, 30 fps, mirrored)", database.sample_count(), clips.size(), dir.c_str());
+  else
+    std::printf("database: %d poses (cache %s)", database.sample_count(), cache.c_str());
+  std::printf("; input %s, %zu frames x %d replays\n", fs::path(files[input_index]).filename().string().c_str(), input.frames.size(), repeat);
   std::printf("{\"method\":\"pipeline\",\"poses\":%d,\"median_us\":%.2f,\"p99_us\":%.2f,\"max_us\":%.2f}\n",
               database.sample_count(), m, p99, mx);
   std::printf("{\"method\":\"confidence_only\",\"poses\":%d,\"median_us\":%.2f,\"p99_us\":%.2f}\n", database.sample_count(),
