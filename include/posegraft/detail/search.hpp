@@ -751,7 +751,13 @@ class BruteForceSearch {
 /// Leaves are runs of consecutive samples of one clip (consecutive frames are close
 /// in EVERY joint, so their box is tight in all 144 dimensions, which median splits
 /// of single rows are not); the tree over the runs is built top-down by median
-/// splits of the run centres on their widest dimension. Rows stay in database order.
+/// splits of the run centres (Options::split), flattened to `branching` children per
+/// node. Boxes are stored as byte codes by default (Options::box_codes; the exactness
+/// argument is at the top of this file). Rows stay in database order. Index memory:
+/// 288 B per node plus, with byte rows, 144 B per sample (memory_bytes()).
+/// Thread safety: see the top of this file (immutable after construction; search()
+/// const, allocation-free, safe from any number of threads with their own TopK and
+/// Scratch).
 class BoxTreeSearch {
  public:
   enum class Split : unsigned char { far_pair, widest_dimension };
