@@ -104,6 +104,66 @@ TEST_CASE("Hinges: flexion inside, 40 degrees backwards outside, off-axis and tw
   }
 }
 
+TEST_CASE("Hinge bend only: where the bone points in the hinge plane; off-axis, twist and ball joints ignored", "[limits]") {
+  for (const Skeleton& s : all_skeletons()) {
+    const LimitTable t = LimitTable::defaults_for(s);
+    for (bool leg : {false, true})
+      for (bool left : {true, false}) {
+        const int j = hinge_of(s, leg, left);
+        INFO(s.name() << " " << s.joint_name(j));
+        const JointLimit& l = t.limit(j);
+        const glm::vec3 off = glm::cross(l.axis, l.reference);
+        CHECK(t.hinge_bend_violation_rad(j, math::from_axis_angle(l.reference, 90.f * kDeg)) == 0.f);
+        CHECK(t.hinge_bend_violation_rad(j, math::from_axis_angle(l.reference, -40.f * kDeg)) == Approx(30.f * kDeg).margin(1e-3));
+        CHECK(t.hinge_bend_violation_rad(j, math::from_axis_angle(l.reference, l.swing_u_pos + 20.f * kDeg)) == Approx(20.f * kDeg).margin(1e-3));
+        // a roll of the bone about itself (applied first, in the bone's own frame) does
+        // not move it: never a bend violation, although violation_rad reports it
+        const glm::quat twisted = math::from_axis_angle(l.reference, 60.f * kDeg) * math::from_axis_angle(l.axis, 170.f * kDeg);
+        CHECK(t.hinge_bend_violation_rad(j, twisted) == Approx(0.f).margin(1e-4));
+        CHECK(t.violation_rad(j, twisted) > 50.f * kDeg);
+        // an off-axis bend is not judged here
+        CHECK(t.hinge_bend_violation_rad(j, math::from_axis_angle(off, 45.f * kDeg)) == Approx(0.f).margin(1e-4));
+        // mirror image: the same number on the other side
+        const int m = s.mirror(j);
+        const glm::quat back = math::from_axis_angle(l.reference, -40.f * kDeg);
+        CHECK(t.hinge_bend_violation_rad(m, math::mirror_x(back)) == Approx(t.hinge_bend_violation_rad(j, back)).margin(1e-4));
+      }
+    // ball joints and the trunk: 0 whatever the rotation
+    std::mt19937 rng(3);
+    for (int j = 0; j < s.joint_count(); ++j)
+      if (t.limit(j).kind != LimitKind::hinge) CHECK(t.hinge_bend_violation_rad(j, random_rotation(rng)) == 0.f);
+  }
+}
+
+TEST_CASE("JointConfidence with the hinge-bend-only range of motion: a backwards elbow fires, a shoulder beyond its cone does not", "[limits][confidence]") {
+  const Skeleton s = layouts::kinect_v2();
+  const LimitTable t = LimitTable::defaults_for(s);
+  const int el = hinge_of(s, false, true);
+  const int sh = s.parent(el);
+  REQUIRE(t.limit(sh).kind == LimitKind::cone);
+  const glm::quat shoulder_out = math::from_axis_angle(t.limit(sh).axis, t.limit(sh).twist_max + 60.f * kDeg);  // twist beyond the cone's range
+  REQUIRE(t.violation_rad(sh, shoulder_out) > 30.f * kDeg);
+  for (bool bend_only : {false, true}) {
+    ConfidenceConfig c;
+    c.continuity_enabled = false;
+    c.interference_enabled = false;
+    c.range_of_motion_hinge_bend_only = bend_only;
+    JointConfidence<> jc(s, t, c);
+    ConfidenceLabels out;
+    for (int f = 0; f < 10; ++f) {
+      Frame fr(s.joint_count());
+      fr.time_s = f / 30.0;
+      fr.pose.local_rotations[static_cast<std::size_t>(sh)] = shoulder_out;
+      fr.pose.local_rotations[static_cast<std::size_t>(el)] = math::from_axis_angle(t.limit(el).reference, -40.f * kDeg);
+      jc.evaluate(fr, out);
+    }
+    INFO("bend only: " << bend_only);
+    CHECK(out.label[static_cast<std::size_t>(el)] == Label::low);
+    CHECK(out.decided_by[static_cast<std::size_t>(el)] == Cue::range_of_motion);
+    CHECK((out.label[static_cast<std::size_t>(sh)] == Label::confident) == bend_only);
+  }
+}
+
 TEST_CASE("Backwards bend with a large twist is still a backwards bend (swing-twist, not Euler)", "[limits]") {
   // The CMU 01_01 / 13_18 elbows: bent backwards in the rig's frame, with a big twist.
   // Reading twist and bend separately, neither hides the other.

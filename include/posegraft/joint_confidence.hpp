@@ -191,6 +191,13 @@ struct ConfidenceConfig {
   float range_exit_rad = 0.0436f;   // 2.5 degrees
   /// Turns the range-of-motion cue off (score 0, never fires; for ablations, docs/evaluation.md).
   bool range_of_motion_enabled = true;
+  /// Judge only the bend of hinge joints (elbow, knee) against their flexion range
+  /// (Limits::hinge_bend_violation_rad): a joint bent backwards fires, a ball joint's
+  /// extreme or a forearm's roll does not. A Limits type without hinge_bend_violation_rad
+  /// uses violation_rad. Measured in the pipeline (docs/confidence.md, "Hinge bend only"):
+  /// it repairs hyperextensions far better but fires on every frame of the two CMU clips
+  /// whose upper arm is rolled by half a turn (01_01, 13_18), so it is not a default.
+  bool range_of_motion_hinge_bend_only = false;
 
   // --- interference -------------------------------------------------------------
   /// Penetration depth (m) above which interference fires, and below which it may release.
@@ -351,6 +358,18 @@ inline glm::vec3 rotation_vector(const glm::quat& q_in) noexcept {
   const float s = std::sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
   if (s < 1e-9f) return 2.f * v;
   return v * (2.f * std::atan2(s, q.w) / s);
+}
+template <class L, class = void>
+struct has_hinge_bend : std::false_type {};
+template <class L>
+struct has_hinge_bend<L, std::void_t<decltype(std::declval<const L&>().hinge_bend_violation_rad(0, glm::quat()))>> : std::true_type {};
+template <class L>
+float hinge_bend_violation(const L& limits, int j, const glm::quat& q) noexcept {
+  if constexpr (has_hinge_bend<L>::value) {
+    return limits.hinge_bend_violation_rad(j, q);
+  } else {
+    return limits.violation_rad(j, q);
+  }
 }
 }  // namespace detail_confidence
 
@@ -566,7 +585,9 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     out.continuity[ju] = cont;
 
     // range of motion
-    const float rom = c.range_of_motion_enabled ? limits_.violation_rad(j, q) : 0.f;
+    const float rom = !c.range_of_motion_enabled ? 0.f
+                      : c.range_of_motion_hinge_bend_only ? detail_confidence::hinge_bend_violation(limits_, j, q)
+                                                          : limits_.violation_rad(j, q);
     out.range_of_motion[ju] = rom;
     if (rom > c.range_enter_rad) {
       range_active_[ju] = true;

@@ -163,6 +163,15 @@ class LimitTable {
 
   /// 0 inside the limits, else the angle (radians) by which `local` lies outside.
   float violation_rad(int joint, const glm::quat& local) const noexcept;
+  /// Hinge joints only (0 for every other kind): the angle (radians) by which the BONE
+  /// DIRECTION's bend in the hinge plane lies outside [-hyperextension tolerance,
+  /// maximal flexion] -- an elbow or knee bent backwards or folded past its flexion
+  /// limit, the part of a range of motion that holds for every person (a ball joint's
+  /// extremes and a forearm's roll vary between people). Read from where the bone
+  /// points, not from the swing-twist split: a forearm rolled by ~180 degrees and bent
+  /// "backwards" points where a normal flexion points (the CMU 01_01 / 13_18 elbows,
+  /// SOURCES.md) and is no violation; the off-axis component and the twist are ignored.
+  float hinge_bend_violation_rad(int joint, const glm::quat& local) const noexcept;
   /// The nearest rotation inside the limits (the swing pulled radially onto the
   /// boundary, the twist clamped); `local` itself when inside.
   glm::quat clamp(int joint, const glm::quat& local) const noexcept;
@@ -347,6 +356,17 @@ inline void LimitTable::set_symmetric(const Skeleton& s, int joint, const JointL
 
 inline float LimitTable::violation_rad(int joint, const glm::quat& local) const noexcept {
   return limit_violation_rad(limits_[static_cast<std::size_t>(joint)], local);
+}
+
+inline float LimitTable::hinge_bend_violation_rad(int joint, const glm::quat& local) const noexcept {
+  const JointLimit& l = limits_[static_cast<std::size_t>(joint)];
+  if (l.kind != LimitKind::hinge) return 0.f;
+  // A rotation about the hinge axis h by +b maps the bone axis a to a cos b + (h x a) sin b.
+  const glm::vec3 d = math::normalize_or_identity(local) * l.axis;
+  const float bend = std::atan2(glm::dot(d, glm::cross(l.reference, l.axis)), glm::dot(d, l.axis));
+  if (bend > l.swing_u_pos) return bend - l.swing_u_pos;
+  if (bend < -l.swing_u_neg) return -l.swing_u_neg - bend;
+  return 0.f;
 }
 
 inline LimitCoordinates LimitTable::coordinates(int joint, const glm::quat& local) const noexcept {
