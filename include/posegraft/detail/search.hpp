@@ -17,11 +17,12 @@
 // Policies here:
 //   BruteForceSearch  the reference: every row, no pruning.
 //   BoxTreeSearch     (the default) exact: axis-aligned bounding boxes over runs of 8
-//                     consecutive frames (leaves), grouped by a tree of median splits
-//                     on far-pair directions, flattened to 8 children per node whose
-//                     boxes are contiguous; boxes stored as byte codes (288 B instead of
-//                     1,152 B) with an integer kernel, and a byte code of every row
-//                     whose bound is checked before the float distance; warm-start
+//                     consecutive frames (leaves; 4 from 500,000 samples), grouped by a
+//                     tree of median splits on far-pair directions, flattened to 8 (16)
+//                     children per node whose boxes are contiguous; boxes stored as
+//                     byte codes (288 B instead of 1,152 B) with an integer kernel and,
+//                     with leaves of 8, a byte code of every row whose bound is checked
+//                     before the float distance; warm-start
 //                     hints evaluated first, then depth-first with the nearest child
 //                     first, or best-first at a cold start (no hint); early exit inside
 //                     every distance and bound once it exceeds the current k-th best cost.
