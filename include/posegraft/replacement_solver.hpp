@@ -33,7 +33,7 @@
 // Thread safety: the search index is immutable and may be shared by any number of
 // solvers (the shared_ptr constructor), each used from its own thread. One solver
 // object carries per-sequence warm-start state, query buffers and the policy's
-// scratch (BoxTreeSearch: a heap with room for every tree node, ~1 MB at 1M samples):
+// scratch (BoxTreeSearch: a heap with room for every tree node, ~2 MB at 1M samples):
 // solve() and reset() must not run concurrently on the same solver. Copying a solver
 // (setup time) copies that state.
 // solve() allocates nothing, throws nothing and is deterministic.
