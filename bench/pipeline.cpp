@@ -64,7 +64,8 @@ int main(int argc, char** argv) try {
   for (std::size_t i = 0; i < files.size(); ++i)
     if (i != input_index) clips.push_back(retarget(io::read_bvh(files[i]).motion, layout, map));
   Motion held = retarget(io::read_bvh(files[input_index]).motion, layout, map);
-  held.frames.erase(held.frames.begin());
+  if (held.frames.size() < 8) throw Error(files[input_index], 0, "clip too short (fewer than 8 frames)");
+  held.frames.erase(held.frames.begin(), held.frames.begin() + 5);  // the conversion's T-pose and its blend
   held = resample(held, 30.0);
   const PoseDatabase database = cache.empty() ? PoseDatabase::build(layout, clips) : PoseDatabase::load(cache);
   if (database.joint_count() != layout.joint_count()) throw Error(cache, 0, "not a kinect_v2 database");

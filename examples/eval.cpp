@@ -285,17 +285,20 @@ PipelineConfig pipeline_config(int m) {
 struct Clip {
   std::string name;     // file stem, e.g. 13_26
   std::string subject;  // e.g. 13
-  Motion truth;         // 30 fps, frame 0 dropped, in the pipeline's layout
+  Motion truth;         // 30 fps, T-pose and its blend (frames 0-4) dropped, in the pipeline's layout
 };
 
-/// Every clip of `dir` at 30 fps without its T-pose frame, in the CMU layout.
+/// Every clip of `dir` at 30 fps without its T-pose and blend frames, in the CMU layout.
 std::vector<Clip> load_cmu_clips(const std::string& dir) {
   std::vector<Clip> clips;
   for (const std::string& f : ex::bvh_files(dir)) {
     io::BvhFile b = io::read_bvh(f);
     Motion m = std::move(b.motion);
-    if (m.frames.size() < 3) continue;
-    m.frames.erase(m.frames.begin());  // frame 0: synthetic T-pose (SOURCES.md)
+    if (m.frames.size() < 8) continue;
+    // Frame 0 is the conversion's synthetic T-pose (SOURCES.md) and frames 1-4 blend out of
+    // it (09_05's left elbow: 0, 40, 76, 99, 110 degrees in 33 ms, 3300 deg/s): not motion
+    // anyone performed. The database and the learned limits skip the same 5 frames.
+    m.frames.erase(m.frames.begin(), m.frames.begin() + 5);
     Clip c;
     c.name = fs::path(f).stem().string();
     const std::size_t us = c.name.find('_');
@@ -331,7 +334,7 @@ std::vector<Motion> copy_motions(const std::vector<const Motion*>& motions) {
 PoseDatabase build_database(const std::vector<Motion>& copies) {
   DatabaseOptions options;
   options.frame_rate_hz = 0.0;      // the clips are 30 fps already
-  options.skip_leading_frames = 0;  // and have no T-pose frame any more
+  options.skip_leading_frames = 0;  // and have no T-pose or blend frames any more
   options.mirror = true;
   return PoseDatabase::build(copies.front().skeleton, copies, options);
 }

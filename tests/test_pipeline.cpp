@@ -35,7 +35,7 @@ HeldOut make_held_out(const std::string& clip) {
     io::BvhFile b = io::read_bvh(f);
     if (fs::path(f).stem() == clip) {
       Motion m = b.motion;
-      m.frames.erase(m.frames.begin());
+      m.frames.erase(m.frames.begin(), m.frames.begin() + 5);  // the conversion's T-pose and its blend
       h.truth = resample(m, 30.0);
     } else {
       motions.push_back(std::move(b.motion));
