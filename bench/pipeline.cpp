@@ -1,6 +1,6 @@
 // posegraft-bench-pipeline: per-frame cost of Pipeline::process on the Kinect v2 layout.
 //
-//   posegraft-bench-pipeline [--data DIR] [--repeat N] [--input NAME] [--database CACHE]
+//   posegraft-bench-pipeline [--data DIR] [--repeat N] [--input NAME] [--database CACHE] [--top-k K]
 //
 // Database: every CMU clip of DIR (default: ../shared/data/mocap/cmu when present,
 // else the sample clips) except the held-out one, retargeted to kinect_v2, 30 fps,
@@ -38,6 +38,7 @@ int main(int argc, char** argv) try {
   if (!fs::is_directory(dir)) dir = std::string(POSEGRAFT_SAMPLE_DATA_DIR) + "/cmu";
   int repeat = 20;
   std::string input_name, cache;
+  PipelineConfig config;
   for (int i = 1; i < argc; i += 2) {
     const std::string a = argv[i];
     if (i + 1 >= argc) throw Error("", 0, "option " + a + " needs a value");
@@ -45,7 +46,8 @@ int main(int argc, char** argv) try {
     else if (a == "--repeat") repeat = std::max(1, std::atoi(argv[i + 1]));
     else if (a == "--input") input_name = argv[i + 1];
     else if (a == "--database") cache = argv[i + 1];
-    else throw Error("", 0, "unknown option " + a + " (options: --data DIR --repeat N --input NAME --database CACHE)");
+    else if (a == "--top-k") config.top_k = std::atoi(argv[i + 1]);
+    else throw Error("", 0, "unknown option " + a + " (options: --data DIR --repeat N --input NAME --database CACHE --top-k K)");
   }
   std::vector<std::string> files;
   for (const auto& e : fs::directory_iterator(dir))
@@ -79,7 +81,7 @@ int main(int argc, char** argv) try {
   faults.events_per_second = 1.0;
   const eval::FaultedSequence input = eval::inject_faults(held, faults, 1);
 
-  Pipeline<> pipeline(database, limits);
+  Pipeline<> pipeline(database, limits, config);
   JointConfidence<> confidence(layout, limits);
   ConfidenceLabels labels;
   std::vector<double> ours, base;
@@ -104,7 +106,8 @@ int main(int argc, char** argv) try {
     std::printf("database: %d poses (%zu clips of %s, kinect_v2, 30 fps, mirrored)", database.sample_count(), clips.size(), dir.c_str());
   else
     std::printf("database: %d poses (cache %s)", database.sample_count(), cache.c_str());
-  std::printf("; input %s, %zu frames x %d replays\n", fs::path(files[input_index]).filename().string().c_str(), input.frames.size(), repeat);
+  std::printf("; input %s, %zu frames x %d replays, top_k %d\n", fs::path(files[input_index]).filename().string().c_str(), input.frames.size(), repeat,
+              pipeline.config().top_k);
   std::printf("{\"method\":\"pipeline\",\"poses\":%d,\"median_us\":%.2f,\"p99_us\":%.2f,\"max_us\":%.2f}\n",
               database.sample_count(), m, p99, mx);
   std::printf("{\"method\":\"confidence_only\",\"poses\":%d,\"median_us\":%.2f,\"p99_us\":%.2f}\n", database.sample_count(),
