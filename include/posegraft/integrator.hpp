@@ -5,9 +5,10 @@
 // decision "replace or keep" into the pose the avatar shows:
 //
 //   * No popping. Every joint carries a blend weight w in [0, 1] (0 = measured,
-//     1 = replaced) that moves towards its target by dt / crossfade_s per frame, so
-//     a switch either way is a linear cross-fade over crossfade_s seconds (default
-//     0.15 s). The rotation shown is slerp(source, replacement, w), where source is
+//     1 = replaced) that moves towards its target by dt / fade_in_s per frame into a
+//     replacement and by dt / crossfade_s per frame back to the measurement, so a
+//     switch is a linear cross-fade over fade_in_s (default 0.5 s) or crossfade_s
+//     (default 0.15 s). The rotation shown is slerp(source, replacement, w), where source is
 //     the measured rotation while the joint is trusted (replace == false: the fade
 //     back to the measurement), and otherwise the last rotation it had while it was
 //     both valid and trusted, held fixed. A joint that is replaced because its
