@@ -204,17 +204,13 @@ class DepthFirstBoxTree {
   BoxTreeSearch tree_;
 };
 
-// Best-first in every query (hints evaluated first), to measure it against the
-// default's depth-first warm queries.
-class BestFirstBoxTree {
+// A BoxTreeSearch built with other options, under its own method name: V supplies
+// `static BoxTreeSearch::Options options()` and `static const char* name()`.
+template <class V>
+class TreeVariant {
  public:
-  explicit BestFirstBoxTree(const PoseDatabase& db) : tree_(db, options()) {}
-  static BoxTreeSearch::Options options() {
-    BoxTreeSearch::Options o;
-    o.best_first_always = true;
-    return o;
-  }
-  const char* name() const noexcept { return "box_tree_best_first"; }
+  explicit TreeVariant(const PoseDatabase& db) : tree_(db, V::options()) {}
+  const char* name() const noexcept { return V::name(); }
   std::size_t memory_bytes() const noexcept { return tree_.memory_bytes(); }
   using Scratch = BoxTreeSearch::Scratch;
   void search(const SearchQuery& q, TopK& out, Scratch& s) const noexcept { tree_.search(q, out, s); }
@@ -224,13 +220,23 @@ class BestFirstBoxTree {
   BoxTreeSearch tree_;
 };
 
+// Best-first in every query (hints evaluated first), to measure it against the
+// default's depth-first warm queries.
+struct BestFirst {
+  static BoxTreeSearch::Options options() {
+    BoxTreeSearch::Options o;
+    o.best_first_always = true;
+    return o;
+  }
+  static const char* name() noexcept { return "box_tree_best_first"; }
+};
+using BestFirstBoxTree = TreeVariant<BestFirst>;
+
 // The default tree with another box storage (BoxTreeSearch::BoxCodes), to measure
 // what the codes buy. box_tree_float is the previous default exactly (float boxes,
 // leaves of 8 samples, 8 children, no byte rows).
 template <BoxTreeSearch::BoxCodes kCodes, int kByteRows = 0>
-class CodedBoxTree {
- public:
-  explicit CodedBoxTree(const PoseDatabase& db) : tree_(db, options()) {}
+struct Coded {
   static BoxTreeSearch::Options options() {
     BoxTreeSearch::Options o;
     o.box_codes = kCodes;
@@ -238,42 +244,30 @@ class CodedBoxTree {
     if (kCodes == BoxTreeSearch::BoxCodes::float32) o.leaf_size = o.branching = 8;
     return o;
   }
-  const char* name() const noexcept {
+  static const char* name() noexcept {
     return kCodes == BoxTreeSearch::BoxCodes::float32 ? "box_tree_float"
            : kCodes == BoxTreeSearch::BoxCodes::uint16 ? "box_tree_u16"
            : kByteRows > 0                             ? "box_tree_u8_rows"
                                                        : "box_tree_u8_boxes";
   }
-  std::size_t memory_bytes() const noexcept { return tree_.memory_bytes(); }
-  using Scratch = BoxTreeSearch::Scratch;
-  void search(const SearchQuery& q, TopK& out, Scratch& s) const noexcept { tree_.search(q, out, s); }
-  operator const BoxTreeSearch&() const noexcept { return tree_; }
-
- private:
-  BoxTreeSearch tree_;
 };
+template <BoxTreeSearch::BoxCodes kCodes, int kByteRows = 0>
+using CodedBoxTree = TreeVariant<Coded<kCodes, kByteRows>>;
 
 // The default with fixed leaf size and branching (the default chooses them by
 // database size).
 template <int kLeaf, int kBranching>
-class FixedShapeBoxTree {
- public:
-  explicit FixedShapeBoxTree(const PoseDatabase& db) : tree_(db, options()) {}
+struct FixedShape {
   static BoxTreeSearch::Options options() {
     BoxTreeSearch::Options o = g_default_options;
     o.leaf_size = kLeaf;
     o.branching = kBranching;
     return o;
   }
-  const char* name() const noexcept { return kLeaf == 4 ? "box_tree_leaf4_b16" : "box_tree_leaf8_b8"; }
-  std::size_t memory_bytes() const noexcept { return tree_.memory_bytes(); }
-  using Scratch = BoxTreeSearch::Scratch;
-  void search(const SearchQuery& q, TopK& out, Scratch& s) const noexcept { tree_.search(q, out, s); }
-  operator const BoxTreeSearch&() const noexcept { return tree_; }
-
- private:
-  BoxTreeSearch tree_;
+  static const char* name() noexcept { return kLeaf == 4 ? "box_tree_leaf4_b16" : "box_tree_leaf8_b8"; }
 };
+template <int kLeaf, int kBranching>
+using FixedShapeBoxTree = TreeVariant<FixedShape<kLeaf, kBranching>>;
 
 struct QueryCase {
   Pose input;
