@@ -520,15 +520,21 @@ inline constexpr int kByteGapCap = 181;
 /// Blocks of 16 dimensions between early-exit checks of the byte kernels.
 inline constexpr int kByteExitBlocks = 3;
 
-inline float byte_box_lower_bound_portable(const std::uint8_t* box, const ByteCodeQuery& q, int stride, float bound) noexcept {
+// One kernel serves byte boxes and byte rows. Per block b of 16 dimensions it reads 16
+// lower codes at lo + step * b and 16 upper codes at hi + step * b, and compares them
+// with t_ceil and t_floor: a box is (lo = box, hi = box + 16, step 32, t_floor); a row
+// is the box [c, c + 1] (lo = hi = row, step 16, with t_floor_1 folding in the + 1, see
+// "Byte rows" below).
+inline float byte_gap_bound_portable(const std::uint8_t* lo, const std::uint8_t* hi, int step, const std::uint8_t* t_floor,
+                                     const ByteCodeQuery& q, int stride, float bound) noexcept {
   std::int64_t sum = 0;
   const int blocks = (stride + 15) / 16;
   for (int b = 0; b < blocks; ++b) {
-    const std::uint8_t* lo = box + 32 * b;
-    const std::uint8_t* hi = lo + 16;
+    const std::uint8_t* l = lo + step * b;
+    const std::uint8_t* h = hi + step * b;
     for (int i = 0; i < 16; ++i) {
       const int d = 16 * b + i;
-      const int g = std::min(kByteGapCap, std::max({int{lo[i]} - int{q.t_ceil[d]}, int{q.t_floor[d]} - int{hi[i]}, 0}));
+      const int g = std::min(kByteGapCap, std::max({int{l[i]} - int{q.t_ceil[d]}, int{t_floor[d]} - int{h[i]}, 0}));
       sum += std::int64_t{q.w[d]} * g * g;
     }
     if ((b + 1) % kByteExitBlocks == 0 && 16 * (b + 1) < stride) {
@@ -545,17 +551,18 @@ inline int hsum_epi32_sse(__m128i s) noexcept {
   s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0xB1));
   return _mm_cvtsi128_si32(s);
 }
-inline float byte_box_lower_bound_generic(const std::uint8_t* box, const ByteCodeQuery& q, int stride, float bound) noexcept {
+inline float byte_gap_bound_generic(const std::uint8_t* lo, const std::uint8_t* hi, int step, const std::uint8_t* t_floor,
+                                    const ByteCodeQuery& q, int stride, float bound) noexcept {
   const __m128i z = _mm_setzero_si128();
   const __m128i cap = _mm_set1_epi8(static_cast<char>(kByteGapCap));
   __m128i acc = z;
   const int blocks = (stride + 15) / 16;
   for (int b = 0; b < blocks; ++b) {
-    const __m128i lo = _mm_loadu_si128(reinterpret_cast<const __m128i*>(box + 32 * b));
-    const __m128i hi = _mm_loadu_si128(reinterpret_cast<const __m128i*>(box + 32 * b + 16));
+    const __m128i l = _mm_loadu_si128(reinterpret_cast<const __m128i*>(lo + step * b));
+    const __m128i h = _mm_loadu_si128(reinterpret_cast<const __m128i*>(hi + step * b));
     const __m128i tc = _mm_load_si128(reinterpret_cast<const __m128i*>(q.t_ceil + 16 * b));
-    const __m128i tf = _mm_load_si128(reinterpret_cast<const __m128i*>(q.t_floor + 16 * b));
-    const __m128i g = _mm_min_epu8(_mm_or_si128(_mm_subs_epu8(lo, tc), _mm_subs_epu8(tf, hi)), cap);
+    const __m128i tf = _mm_load_si128(reinterpret_cast<const __m128i*>(t_floor + 16 * b));
+    const __m128i g = _mm_min_epu8(_mm_or_si128(_mm_subs_epu8(l, tc), _mm_subs_epu8(tf, h)), cap);
     const __m128i g0 = _mm_unpacklo_epi8(g, z), g1 = _mm_unpackhi_epi8(g, z);
     const __m128i w0 = _mm_load_si128(reinterpret_cast<const __m128i*>(q.w + 16 * b));
     const __m128i w1 = _mm_load_si128(reinterpret_cast<const __m128i*>(q.w + 16 * b + 8));
@@ -569,8 +576,9 @@ inline float byte_box_lower_bound_generic(const std::uint8_t* box, const ByteCod
   return static_cast<float>(hsum_epi32_sse(acc)) * q.scale;
 }
 #else
-inline float byte_box_lower_bound_generic(const std::uint8_t* box, const ByteCodeQuery& q, int stride, float bound) noexcept {
-  return byte_box_lower_bound_portable(box, q, stride, bound);
+inline float byte_gap_bound_generic(const std::uint8_t* lo, const std::uint8_t* hi, int step, const std::uint8_t* t_floor,
+                                    const ByteCodeQuery& q, int stride, float bound) noexcept {
+  return byte_gap_bound_portable(lo, hi, step, t_floor, q, stride, bound);
 }
 #endif
 
@@ -581,48 +589,51 @@ __attribute__((target("avx2"))) inline int hsum_epi32_avx2(__m256i a) noexcept {
   s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0xB1));
   return _mm_cvtsi128_si32(s);
 }
-// One block of 16 dimensions of the byte kernels (box: 16 lower then 16 upper codes;
-// row: 16 codes, its upper code c + 1 folded into t_floor_1).
-__attribute__((target("avx2"))) inline __m256i byte_box_block_avx2(__m256i acc, const std::uint8_t* box, const ByteCodeQuery& q,
-                                                                   int b) noexcept {
-  const __m128i lo = _mm_loadu_si128(reinterpret_cast<const __m128i*>(box + 32 * b));
-  const __m128i hi = _mm_loadu_si128(reinterpret_cast<const __m128i*>(box + 32 * b + 16));
+// One block of 16 dimensions of the byte kernel.
+__attribute__((target("avx2"))) inline __m256i byte_gap_block_avx2(__m256i acc, const std::uint8_t* lo, const std::uint8_t* hi, int step,
+                                                                   const std::uint8_t* t_floor, const ByteCodeQuery& q, int b) noexcept {
+  const __m128i l = _mm_loadu_si128(reinterpret_cast<const __m128i*>(lo + step * b));
+  const __m128i h = _mm_loadu_si128(reinterpret_cast<const __m128i*>(hi + step * b));
   const __m128i tc = _mm_load_si128(reinterpret_cast<const __m128i*>(q.t_ceil + 16 * b));
-  const __m128i tf = _mm_load_si128(reinterpret_cast<const __m128i*>(q.t_floor + 16 * b));
+  const __m128i tf = _mm_load_si128(reinterpret_cast<const __m128i*>(t_floor + 16 * b));
   const __m128i cap = _mm_set1_epi8(static_cast<char>(kByteGapCap));
-  const __m256i g = _mm256_cvtepu8_epi16(_mm_min_epu8(_mm_or_si128(_mm_subs_epu8(lo, tc), _mm_subs_epu8(tf, hi)), cap));
-  const __m256i w = _mm256_load_si256(reinterpret_cast<const __m256i*>(q.w + 16 * b));
-  return _mm256_add_epi32(acc, _mm256_madd_epi16(_mm256_mullo_epi16(g, g), w));
-}
-__attribute__((target("avx2"))) inline __m256i byte_row_block_avx2(__m256i acc, const std::uint8_t* row, const ByteCodeQuery& q,
-                                                                   const std::uint8_t* t_floor_1, int b) noexcept {
-  const __m128i c = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + 16 * b));
-  const __m128i tc = _mm_load_si128(reinterpret_cast<const __m128i*>(q.t_ceil + 16 * b));
-  const __m128i tf = _mm_load_si128(reinterpret_cast<const __m128i*>(t_floor_1 + 16 * b));
-  const __m128i cap = _mm_set1_epi8(static_cast<char>(kByteGapCap));
-  const __m256i g = _mm256_cvtepu8_epi16(_mm_min_epu8(_mm_or_si128(_mm_subs_epu8(c, tc), _mm_subs_epu8(tf, c)), cap));
+  const __m256i g = _mm256_cvtepu8_epi16(_mm_min_epu8(_mm_or_si128(_mm_subs_epu8(l, tc), _mm_subs_epu8(tf, h)), cap));
   const __m256i w = _mm256_load_si256(reinterpret_cast<const __m256i*>(q.w + 16 * b));
   return _mm256_add_epi32(acc, _mm256_madd_epi16(_mm256_mullo_epi16(g, g), w));
 }
 // Unrolled by the exit-check period (kByteExitBlocks = 3); checks at the same blocks as
-// the portable kernels, hence the same bits.
-static_assert(kByteExitBlocks == 3, "byte_box_lower_bound_avx2 is unrolled by 3 blocks");
-__attribute__((target("avx2"))) inline float byte_box_lower_bound_avx2(const std::uint8_t* box, const ByteCodeQuery& q, int stride,
-                                                                        float bound) noexcept {
+// the portable kernel, hence the same bits.
+static_assert(kByteExitBlocks == 3, "byte_gap_bound_avx2 is unrolled by 3 blocks");
+__attribute__((target("avx2"))) inline float byte_gap_bound_avx2(const std::uint8_t* lo, const std::uint8_t* hi, int step,
+                                                                  const std::uint8_t* t_floor, const ByteCodeQuery& q, int stride,
+                                                                  float bound) noexcept {
   __m256i acc = _mm256_setzero_si256();
   const int blocks = (stride + 15) / 16;
   int b = 0;
   for (; b + 3 <= blocks; b += 3) {
-    acc = byte_box_block_avx2(acc, box, q, b);
-    acc = byte_box_block_avx2(acc, box, q, b + 1);
-    acc = byte_box_block_avx2(acc, box, q, b + 2);
+    acc = byte_gap_block_avx2(acc, lo, hi, step, t_floor, q, b);
+    acc = byte_gap_block_avx2(acc, lo, hi, step, t_floor, q, b + 1);
+    acc = byte_gap_block_avx2(acc, lo, hi, step, t_floor, q, b + 2);
     if (b + 3 < blocks) {
       const float partial = static_cast<float>(hsum_epi32_avx2(acc)) * q.scale;
       if (partial > bound) return partial;
     }
   }
-  for (; b < blocks; ++b) acc = byte_box_block_avx2(acc, box, q, b);
+  for (; b < blocks; ++b) acc = byte_gap_block_avx2(acc, lo, hi, step, t_floor, q, b);
   return static_cast<float>(hsum_epi32_avx2(acc)) * q.scale;
+}
+#endif
+
+inline float byte_box_lower_bound_portable(const std::uint8_t* box, const ByteCodeQuery& q, int stride, float bound) noexcept {
+  return byte_gap_bound_portable(box, box + 16, 32, q.t_floor, q, stride, bound);
+}
+inline float byte_box_lower_bound_generic(const std::uint8_t* box, const ByteCodeQuery& q, int stride, float bound) noexcept {
+  return byte_gap_bound_generic(box, box + 16, 32, q.t_floor, q, stride, bound);
+}
+#ifdef POSEGRAFT_AVX2_DISPATCH
+__attribute__((target("avx2"))) inline float byte_box_lower_bound_avx2(const std::uint8_t* box, const ByteCodeQuery& q, int stride,
+                                                                        float bound) noexcept {
+  return byte_gap_bound_avx2(box, box + 16, 32, q.t_floor, q, stride, bound);
 }
 #endif
 
@@ -631,71 +642,16 @@ __attribute__((target("avx2"))) inline float byte_box_lower_bound_avx2(const std
 // max(floor(t') - c - 1, 0) = subs(t_floor_1, c) where t_floor_1 = max(floor(t') - 1, 0).
 inline float byte_row_lower_bound_portable(const std::uint8_t* row, const ByteCodeQuery& q, const std::uint8_t* t_floor_1, int stride,
                                            float bound) noexcept {
-  std::int64_t sum = 0;
-  const int blocks = (stride + 15) / 16;
-  for (int b = 0; b < blocks; ++b) {
-    for (int i = 0; i < 16; ++i) {
-      const int d = 16 * b + i;
-      const int c = row[d];
-      const int g = std::min(kByteGapCap, std::max({c - int{q.t_ceil[d]}, int{t_floor_1[d]} - c, 0}));
-      sum += std::int64_t{q.w[d]} * g * g;
-    }
-    if ((b + 1) % kByteExitBlocks == 0 && 16 * (b + 1) < stride) {
-      const float partial = static_cast<float>(sum) * q.scale;
-      if (partial > bound) return partial;
-    }
-  }
-  return static_cast<float>(sum) * q.scale;
+  return byte_gap_bound_portable(row, row, 16, t_floor_1, q, stride, bound);
 }
-
-#if defined(__SSE2__) || defined(_M_X64)
 inline float byte_row_lower_bound_generic(const std::uint8_t* row, const ByteCodeQuery& q, const std::uint8_t* t_floor_1, int stride,
                                           float bound) noexcept {
-  const __m128i z = _mm_setzero_si128();
-  const __m128i cap = _mm_set1_epi8(static_cast<char>(kByteGapCap));
-  __m128i acc = z;
-  const int blocks = (stride + 15) / 16;
-  for (int b = 0; b < blocks; ++b) {
-    const __m128i c = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + 16 * b));
-    const __m128i tc = _mm_load_si128(reinterpret_cast<const __m128i*>(q.t_ceil + 16 * b));
-    const __m128i tf = _mm_load_si128(reinterpret_cast<const __m128i*>(t_floor_1 + 16 * b));
-    const __m128i g = _mm_min_epu8(_mm_or_si128(_mm_subs_epu8(c, tc), _mm_subs_epu8(tf, c)), cap);
-    const __m128i g0 = _mm_unpacklo_epi8(g, z), g1 = _mm_unpackhi_epi8(g, z);
-    const __m128i w0 = _mm_load_si128(reinterpret_cast<const __m128i*>(q.w + 16 * b));
-    const __m128i w1 = _mm_load_si128(reinterpret_cast<const __m128i*>(q.w + 16 * b + 8));
-    acc = _mm_add_epi32(acc, _mm_madd_epi16(_mm_mullo_epi16(g0, g0), w0));
-    acc = _mm_add_epi32(acc, _mm_madd_epi16(_mm_mullo_epi16(g1, g1), w1));
-    if ((b + 1) % kByteExitBlocks == 0 && 16 * (b + 1) < stride) {
-      const float partial = static_cast<float>(hsum_epi32_sse(acc)) * q.scale;
-      if (partial > bound) return partial;
-    }
-  }
-  return static_cast<float>(hsum_epi32_sse(acc)) * q.scale;
+  return byte_gap_bound_generic(row, row, 16, t_floor_1, q, stride, bound);
 }
-#else
-inline float byte_row_lower_bound_generic(const std::uint8_t* row, const ByteCodeQuery& q, const std::uint8_t* t_floor_1, int stride,
-                                          float bound) noexcept {
-  return byte_row_lower_bound_portable(row, q, t_floor_1, stride, bound);
-}
-#endif
-
 #ifdef POSEGRAFT_AVX2_DISPATCH
 __attribute__((target("avx2"))) inline float byte_row_lower_bound_avx2(const std::uint8_t* row, const ByteCodeQuery& q,
                                                                         const std::uint8_t* t_floor_1, int stride, float bound) noexcept {
-  __m256i acc = _mm256_setzero_si256();
-  const int blocks = (stride + 15) / 16;
-  int b = 0;
-  for (; b + 3 <= blocks; b += 3) {
-    acc = byte_row_block_avx2(acc, row, q, t_floor_1, b);
-    acc = byte_row_block_avx2(acc, row, q, t_floor_1, b + 1);
-    acc = byte_row_block_avx2(acc, row, q, t_floor_1, b + 2);
-    if (b + 3 < blocks) {
-      const float partial = static_cast<float>(hsum_epi32_avx2(acc)) * q.scale;
-      if (partial > bound) return partial;
-    }
-  }
-  for (; b < blocks; ++b) acc = byte_row_block_avx2(acc, row, q, t_floor_1, b);
-  return static_cast<float>(hsum_epi32_avx2(acc)) * q.scale;
+  return byte_gap_bound_avx2(row, row, 16, t_floor_1, q, stride, bound);
 }
 #endif
 
