@@ -41,35 +41,6 @@ int capsule_owned_by(const CapsuleBody& b, int joint) {
   return -1;
 }
 
-/// Left forearm pushed through the torso: the shoulder swings the upper arm forward and
-/// across, the elbow folds the forearm back through the chest (a pose no arm can take).
-Pose forearm_through_torso(const Skeleton& s, const eval::Limb& arm) {
-  Pose p(s.joint_count());
-  GlobalPose g;
-  forward_kinematics(s, p, g);
-  const int sh = arm.chain[0], el = arm.chain[1];
-  int wr = -1;
-  for (int c : s.children(el))
-    if (wr < 0 || s.bone_length(c) > s.bone_length(wr)) wr = c;
-  const glm::vec3 S = g.positions_m[static_cast<std::size_t>(sh)];
-  int top = s.parent(sh);
-  while (top > 0 && s.mirror(top) != top) top = s.parent(top);
-  const glm::vec3 chest = g.positions_m[static_cast<std::size_t>(top)];
-  const glm::vec3 centre = 0.5f * (chest + g.positions_m[0]);
-  std::array<glm::vec3, kMaxJoints> tg{};
-  std::array<bool, kMaxJoints> has{};
-  std::array<glm::vec3, kMaxJoints> et{};
-  std::array<bool, kMaxJoints> hase{};
-  const float L1 = s.bone_length(el);
-  // elbow in front of the trunk near the midline; the forearm aims at a point behind the
-  // trunk's centre, so it runs through the trunk's axis
-  tg[static_cast<std::size_t>(el)] = S + L1 * glm::normalize(centre + glm::vec3(0.f, 0.f, 0.12f) - S);
-  has[static_cast<std::size_t>(el)] = true;
-  tg[static_cast<std::size_t>(wr)] = centre + glm::vec3(0.f, 0.f, -0.12f);
-  has[static_cast<std::size_t>(wr)] = true;
-  eval::point_bones_at(s, p, tg, has, et, hase);
-  return p;
-}
 
 }  // namespace
 

@@ -88,30 +88,6 @@ int count_flagged(const ConfidenceLabels& l) {
   return n;
 }
 
-/// Left (or right) forearm pushed through the torso (as in test_body_model).
-Pose forearm_through_torso(const Skeleton& s, const eval::Limb& arm) {
-  Pose p(s.joint_count());
-  GlobalPose g;
-  forward_kinematics(s, p, g);
-  const int sh = arm.chain[0], el = arm.chain[1];
-  int wr = -1;
-  for (int c : s.children(el))
-    if (wr < 0 || s.bone_length(c) > s.bone_length(wr)) wr = c;
-  const glm::vec3 S = g.positions_m[static_cast<std::size_t>(sh)];
-  int top = s.parent(sh);
-  while (top > 0 && s.mirror(top) != top) top = s.parent(top);
-  const glm::vec3 centre = 0.5f * (g.positions_m[static_cast<std::size_t>(top)] + g.positions_m[0]);
-  std::array<glm::vec3, kMaxJoints> tg{};
-  std::array<bool, kMaxJoints> has{};
-  std::array<glm::vec3, kMaxJoints> et{};
-  std::array<bool, kMaxJoints> hase{};
-  tg[static_cast<std::size_t>(el)] = S + s.bone_length(el) * glm::normalize(centre + glm::vec3(0.f, 0.f, 0.12f) - S);
-  has[static_cast<std::size_t>(el)] = true;
-  tg[static_cast<std::size_t>(wr)] = centre + glm::vec3(0.f, 0.f, -0.12f);
-  has[static_cast<std::size_t>(wr)] = true;
-  eval::point_bones_at(s, p, tg, has, et, hase);
-  return p;
-}
 
 }  // namespace
 
