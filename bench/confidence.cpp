@@ -15,6 +15,7 @@
 #include <posegraft/io/bvh.hpp>
 #include <posegraft/joint_confidence.hpp>
 #include <posegraft/layouts.hpp>
+#include <posegraft/retarget.hpp>
 
 #include <algorithm>
 #include <chrono>
@@ -135,7 +136,7 @@ int main(int argc, char** argv) {
   results.push_back(measure("kinect_v2 (synthetic, faults)", synthetic(layouts::kinect_v2(), 1800), reps));
   try {
     Motion cmu = io::read_bvh(std::string(POSEGRAFT_SAMPLE_DATA_DIR) + "/cmu/13_26.bvh").motion;
-    cmu.frames.erase(cmu.frames.begin(), cmu.frames.begin() + 5);  // T-pose and its blend
+    cmu.frames.erase(cmu.frames.begin(), cmu.frames.begin() + kCmuConversionFrames);
     results.push_back(measure("cmu_bvh 13_26 (faults)", resample(cmu, 30.0), reps));
   } catch (const Error& e) {
     std::fprintf(stderr, "CMU sample clip not available: %s\n", e.what());

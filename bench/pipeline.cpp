@@ -67,7 +67,7 @@ int main(int argc, char** argv) try {
     if (i != input_index) clips.push_back(retarget(io::read_bvh(files[i]).motion, layout, map));
   Motion held = retarget(io::read_bvh(files[input_index]).motion, layout, map);
   if (held.frames.size() < 8) throw Error(files[input_index], 0, "clip too short (fewer than 8 frames)");
-  held.frames.erase(held.frames.begin(), held.frames.begin() + 5);  // the conversion's T-pose and its blend
+  held.frames.erase(held.frames.begin(), held.frames.begin() + kCmuConversionFrames);
   held = resample(held, 30.0);
   const PoseDatabase database = cache.empty() ? PoseDatabase::build(layout, clips) : PoseDatabase::load(cache);
   if (database.joint_count() != layout.joint_count()) throw Error(cache, 0, "not a kinect_v2 database");
@@ -75,7 +75,7 @@ int main(int argc, char** argv) try {
     if (database.skeleton().joint_name(j) != layout.joint_name(j)) throw Error(cache, 0, "not a kinect_v2 database (joint " + layout.joint_name(j) + ")");
   LearnOptions learn;
   learn.widen_only = true;
-  learn.skip_leading_frames = 5;
+  learn.skip_leading_frames = kCmuConversionFrames;
   const LimitTable limits = LimitTable::learn(layout, clips, LimitTable::defaults_for(layout), learn);
   eval::FaultConfig faults;
   faults.events_per_second = 1.0;

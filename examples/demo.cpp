@@ -178,7 +178,7 @@ int run(int argc, char** argv) {
   if (!test) throw Error(data_dir, 0, "no clip named '" + held_out + "' (see --clip)");
   Motion truth = test->motion;
   if (truth.frames.size() < 8) throw Error(truth.source, 0, "clip too short for the demo (fewer than 8 frames)");
-  truth.frames.erase(truth.frames.begin(), truth.frames.begin() + 5);  // the conversion's T-pose and its blend
+  truth.frames.erase(truth.frames.begin(), truth.frames.begin() + kCmuConversionFrames);
   truth = resample(truth, 30.0);
   const PoseDatabase database = PoseDatabase::build(skeleton, database_motions, DatabaseOptions{});
 

@@ -295,10 +295,9 @@ std::vector<Clip> load_cmu_clips(const std::string& dir) {
     io::BvhFile b = io::read_bvh(f);
     Motion m = std::move(b.motion);
     if (m.frames.size() < 8) continue;
-    // Frame 0 is the conversion's synthetic T-pose (SOURCES.md) and frames 1-4 blend out of
-    // it (09_05's left elbow: 0, 40, 76, 99, 110 degrees in 33 ms, 3300 deg/s): not motion
-    // anyone performed. The database and the learned limits skip the same 5 frames.
-    m.frames.erase(m.frames.begin(), m.frames.begin() + 5);
+    // The conversion's T-pose and its blend (kCmuConversionFrames): not motion anyone
+    // performed. The database is built from these trimmed clips.
+    m.frames.erase(m.frames.begin(), m.frames.begin() + kCmuConversionFrames);
     Clip c;
     c.name = fs::path(f).stem().string();
     const std::size_t us = c.name.find('_');

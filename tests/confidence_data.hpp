@@ -9,6 +9,7 @@
 #include <posegraft/joint_confidence.hpp>
 #include <posegraft/layouts.hpp>
 #include <posegraft/limit_table.hpp>
+#include <posegraft/retarget.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -20,9 +21,9 @@ namespace confidence_test {
 
 using namespace posegraft;
 
-/// Frames skipped at the start of every CMU file: frame 0 is the conversion's T-pose and
-/// frames 1-4 blend out of it (40-95 rad/s in every shared file).
-inline constexpr int kCmuLeadingFrames = 5;
+/// Frames skipped at the start of every CMU file (posegraft::kCmuConversionFrames: the
+/// T-pose and its blend, 40-95 rad/s in every shared file).
+inline constexpr int kCmuLeadingFrames = posegraft::kCmuConversionFrames;
 
 inline std::string sample_cmu_dir() { return std::string(POSEGRAFT_SAMPLE_DATA_DIR) + "/cmu"; }
 inline std::string shared_cmu_dir() { return std::string(POSEGRAFT_SHARED_DATA_DIR) + "/mocap/cmu"; }

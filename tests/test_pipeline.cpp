@@ -35,7 +35,7 @@ HeldOut make_held_out(const std::string& clip) {
     io::BvhFile b = io::read_bvh(f);
     if (fs::path(f).stem() == clip) {
       Motion m = b.motion;
-      m.frames.erase(m.frames.begin(), m.frames.begin() + 5);  // the conversion's T-pose and its blend
+      m.frames.erase(m.frames.begin(), m.frames.begin() + kCmuConversionFrames);
       h.truth = resample(m, 30.0);
     } else {
       motions.push_back(std::move(b.motion));
@@ -47,7 +47,7 @@ HeldOut make_held_out(const std::string& clip) {
   h.database = PoseDatabase::build(motions.front().skeleton, motions, options);
   LearnOptions learn;
   learn.widen_only = true;
-  learn.skip_leading_frames = 5;  // the conversion's T-pose and its blend
+  learn.skip_leading_frames = kCmuConversionFrames;
   h.limits = LimitTable::learn(h.database.skeleton(), motions, LimitTable::defaults_for(h.database.skeleton()), learn);
   return h;
 }

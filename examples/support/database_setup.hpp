@@ -71,12 +71,12 @@ inline std::vector<posegraft::Motion> load_motions_for(const posegraft::Skeleton
 
 /// The range-of-motion limits a pipeline over `motions` uses: the literature table of
 /// `skeleton` widened by the extents learned from the motions (docs/confidence.md:
-/// percentile 99.9 + 10 degrees, hinge screening; frames 0-4 of CMU files are the
-/// conversion's T-pose and its blend, so they are skipped).
+/// percentile 99.9 + 10 degrees, hinge screening; the kCmuConversionFrames leading
+/// frames of CMU files, the conversion's T-pose and its blend, are skipped).
 inline posegraft::LimitTable limits_for(const posegraft::Skeleton& skeleton, const std::vector<posegraft::Motion>& motions) {
   posegraft::LearnOptions options;
   options.widen_only = true;
-  options.skip_leading_frames = 5;
+  options.skip_leading_frames = posegraft::kCmuConversionFrames;
   return posegraft::LimitTable::learn(skeleton, motions, posegraft::LimitTable::defaults_for(skeleton), options);
 }
 

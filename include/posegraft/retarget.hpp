@@ -90,6 +90,12 @@ struct JointMap {
 /// for any other layout name.
 JointMap cmu_joint_map(const Skeleton& target);
 
+/// Frames at the start of every CMU BVH file (../shared/data/mocap/cmu, SOURCES.md) that
+/// are no performed motion: frame 0 is the conversion's synthetic T-pose and frames 1-4
+/// blend out of it (09_05's left elbow: 0, 40, 76, 99, 110 degrees in 33 ms at 120 fps).
+/// Skip them before using a clip as truth, database or limit-learning data.
+inline constexpr int kCmuConversionFrames = 5;
+
 /// Precomputed retargeting from `source` to `target` (rest alignments, resolved
 /// indices). Construction validates the map and throws posegraft::Error naming the
 /// entry: a target joint not mapped or mapped twice, an unknown source joint, a
