@@ -1,6 +1,7 @@
 // posegraft-bench-pipeline: per-frame cost of Pipeline::process on the Kinect v2 layout.
 //
 //   posegraft-bench-pipeline [--data DIR] [--repeat N] [--input NAME] [--database CACHE] [--top-k K]
+//                            [--work-limit W]
 //
 // Database: every CMU clip of DIR (default: ../shared/data/mocap/cmu when present,
 // else the sample clips) except the held-out one, retargeted to kinect_v2, 30 fps,
@@ -11,7 +12,8 @@
 // 13_30 are not in it, so take NAME from those); limits are learned from DIR's other
 // clips either way. Every frame is timed; the sequence is replayed N times
 // (reset() between replays, so each replay's first frame -- no warm start -- is in the
-// figures). Baseline in the same run: JointConfidence::evaluate alone on the same
+// figures). --work-limit W sets PipelineConfig::search_work_limit (0 = exact, the
+// default); the frames whose search it cut are counted. Baseline in the same run: JointConfidence::evaluate alone on the same
 // frames. Prints median / p99 / max in microseconds and the ratio to the baseline.
 #include <posegraft/posegraft.hpp>
 
@@ -47,7 +49,8 @@ int main(int argc, char** argv) try {
     else if (a == "--input") input_name = argv[i + 1];
     else if (a == "--database") cache = argv[i + 1];
     else if (a == "--top-k") config.top_k = std::atoi(argv[i + 1]);
-    else throw Error("", 0, "unknown option " + a + " (options: --data DIR --repeat N --input NAME --database CACHE --top-k K)");
+    else if (a == "--work-limit") config.search_work_limit = std::atoll(argv[i + 1]);
+    else throw Error("", 0, "unknown option " + a + " (options: --data DIR --repeat N --input NAME --database CACHE --top-k K --work-limit W)");
   }
   std::vector<std::string> files;
   for (const auto& e : fs::directory_iterator(dir))
@@ -85,6 +88,7 @@ int main(int argc, char** argv) try {
   JointConfidence<> confidence(layout, limits);
   ConfidenceLabels labels;
   std::vector<double> ours, base;
+  long long searched = 0, cut = 0;  // frames with a search, and those the work limit cut
   using Clock = std::chrono::steady_clock;
   for (int r = 0; r < repeat; ++r) {
     pipeline.reset();
@@ -96,6 +100,8 @@ int main(int argc, char** argv) try {
       confidence.evaluate(f, labels);
       const auto t2 = Clock::now();
       if (out.pose.joint_count != layout.joint_count()) return 3;
+      searched += out.match_count > 0;
+      cut += !out.search_complete;
       ours.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
       base.push_back(std::chrono::duration<double, std::micro>(t2 - t1).count());
     }
@@ -106,10 +112,10 @@ int main(int argc, char** argv) try {
     std::printf("database: %d poses (%zu clips of %s, kinect_v2, 30 fps, mirrored)", database.sample_count(), clips.size(), dir.c_str());
   else
     std::printf("database: %d poses (cache %s)", database.sample_count(), cache.c_str());
-  std::printf("; input %s, %zu frames x %d replays, top_k %d\n", fs::path(files[input_index]).filename().string().c_str(), input.frames.size(), repeat,
-              pipeline.config().top_k);
-  std::printf("{\"method\":\"pipeline\",\"poses\":%d,\"median_us\":%.2f,\"p99_us\":%.2f,\"max_us\":%.2f}\n",
-              database.sample_count(), m, p99, mx);
+  std::printf("; input %s, %zu frames x %d replays, top_k %d, work limit %lld\n", fs::path(files[input_index]).filename().string().c_str(),
+              input.frames.size(), repeat, pipeline.config().top_k, pipeline.config().search_work_limit);
+  std::printf("{\"method\":\"pipeline\",\"poses\":%d,\"median_us\":%.2f,\"p99_us\":%.2f,\"max_us\":%.2f,\"searched_frames\":%lld,\"cut_frames\":%lld}\n",
+              database.sample_count(), m, p99, mx, searched, cut);
   std::printf("{\"method\":\"confidence_only\",\"poses\":%d,\"median_us\":%.2f,\"p99_us\":%.2f}\n", database.sample_count(),
               bm, bp99);
   std::printf("pipeline / confidence stage alone: %.1fx (median), %.1fx (p99)\n", m / bm, p99 / bp99);

@@ -61,7 +61,7 @@ const char* const kUsage =
     "         [--gap S] [--lead-in S] [--jitter-deg D] [--hyperextension-deg MIN,MAX] [--twist-flip-deg MIN,MAX]\n"
     "         [--corrupt-threshold-deg D] [--drop-frames P] [--rom-threshold-deg D] [--penetration-threshold-m M]\n"
     "         [--holt SMOOTHING,CORRECTION,PREDICTION,JITTER_M,MAX_DEVIATION_M] [--one-euro MINCUTOFF,BETA,DCUTOFF]\n"
-    "         [--trace CLIP] [--quiet]\n"
+    "         [--search-work-limit N] [--trace CLIP] [--quiet]\n"
     "fault types: dropout inferred_wrong fold_into_body hyperextension left_right_swap jitter_burst twist_flip frozen\n";
 
 struct UsageError {
@@ -77,6 +77,7 @@ struct Options {
   bool quiet = false;
   std::vector<std::string> subjects;
   std::string trace_clip;  // per-frame trace of posegraft on this clip (DIR/trace_CLIP.tsv)
+  long long search_work_limit = 0;  // PipelineConfig::search_work_limit of every posegraft variant
   double max_clip_s = 0.0;      // 0 = whole clips
   int max_clips_per_subject = 0;  // 0 = all
   std::uint64_t seed = 20261213;
@@ -148,6 +149,11 @@ Options parse_options(int argc, char** argv) {
     } else if (a == "--quick") o.quick = true;
     else if (a == "--no-kinect") o.kinect_part = false;
     else if (a == "--quiet") o.quiet = true;
+    else if (a == "--search-work-limit") {
+      const double v = parse_number(a, value());
+      if (!(v >= 0.0) || v != std::floor(v)) throw UsageError{"--search-work-limit: expected a non-negative integer"};
+      o.search_work_limit = static_cast<long long>(v);
+    }
     else if (a == "--trace") o.trace_clip = value();
     else if (a == "--subjects") o.subjects = split(value(), ',');
     else if (a == "--max-clip-seconds") o.max_clip_s = parse_number(a, value());
@@ -266,8 +272,9 @@ constexpr std::array<int, 7> kMainMethods = {kRaw, kHoldLast, kHolt, kOneEuro, k
 /// Methods whose error over time is plotted.
 constexpr std::array<int, 5> kPlotMethods = {kRaw, kHoldLast, kHolt, kOneEuro, kOurs};
 
-PipelineConfig pipeline_config(int m) {
+PipelineConfig pipeline_config(int m, long long search_work_limit) {
   PipelineConfig c;
+  c.search_work_limit = search_work_limit;
   switch (m) {
     case kOursBeta0: c.weights.beta = 0.f; break;
     case kNoSensor: c.confidence.inferred_is_low = false; c.confidence.sensor_confidence_min = 0.f; break;
@@ -763,7 +770,7 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
     std::array<std::unique_ptr<Pipeline<>>, kMethodCount> pipelines;
     for (int m = 0; m < kMethodCount; ++m)
       if (kMethods[static_cast<std::size_t>(m)].pipeline)
-        pipelines[static_cast<std::size_t>(m)] = std::make_unique<Pipeline<>>(database, m == kOursLearned ? learned : cx.limits, pipeline_config(m));
+        pipelines[static_cast<std::size_t>(m)] = std::make_unique<Pipeline<>>(database, m == kOursLearned ? learned : cx.limits, pipeline_config(m, o.search_work_limit));
     ev::NearestPose nearest(database);
     SubjectInfo info;
     info.subject = subject;

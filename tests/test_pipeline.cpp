@@ -150,3 +150,28 @@ TEST_CASE("Injected faults are repaired to at most 40% of the raw error", "[pipe
   CHECK(ours_mm <= 0.78 * raw_mm);
   CHECK(clean_mm <= 5.0);
 }
+
+TEST_CASE("PipelineConfig::search_work_limit cuts the search and the output says so", "[pipeline]") {
+  HeldOut h = make_held_out("13_30");
+  eval::FaultConfig faults;
+  faults.events_per_second = 1.5;
+  const eval::FaultedSequence input = eval::inject_faults(h.truth, faults, 7);
+  PipelineConfig limited;
+  limited.search_work_limit = 1;
+  Pipeline<> exact(h.database, h.limits), cut(h.database, h.limits, limited);
+  int searched = 0, reported_cut = 0;
+  for (const Frame& f : input.frames) {
+    const PipelineOutput& e = exact.process(f);
+    CHECK(e.search_complete);  // the default is the exact argmin on every frame
+    const PipelineOutput& c = cut.process(f);
+    if (c.match_count == 0) {
+      CHECK(c.search_complete);  // no search, nothing cut
+      continue;
+    }
+    ++searched;
+    reported_cut += !c.search_complete;
+    for (int j = 0; j < c.pose.joint_count; ++j) CHECK(math::is_unit(c.pose.local_rotations[static_cast<std::size_t>(j)], 1e-4f));
+  }
+  REQUIRE(searched > 0);
+  CHECK(reported_cut == searched);  // one unit of work never proves an answer on this database
+}

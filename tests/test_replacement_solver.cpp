@@ -554,3 +554,93 @@ TEST_CASE("Search kernels: every implementation gives the same bits; bounds neve
     }
   }
 }
+
+TEST_CASE("Work limit: the anytime search stops where told and never claims an answer it did not prove", "[solver]") {
+  const Data& d = data();
+  ReplacementSolver<BruteForceSearch> reference(d.db);
+  const BoxTreeSearch tree(d.db);
+  BoxTreeSearch::Scratch scratch(tree);
+  const BruteForceSearch brute(d.db);
+  std::mt19937 rng(17);
+  RandomQuery r;
+  ReplacementResult expected;
+  const long long limits[] = {1, 20, 100, 400, 1500, 6000, 1000000000LL};
+  int cut = 0, complete_checked = 0;
+  for (int i = 0; i < (kSanitized ? 15 : 80); ++i) {
+    make_query(rng, r);
+    reference.solve(r.query, expected);
+    SearchQuery q;
+    q.target = reference.last_target();
+    q.weight = reference.last_weight();
+    q.top_k = r.query.top_k;
+    // warm (hints: the exact answer's neighbours in the database) or cold
+    int hints[2] = {std::max(0, expected.matches[0].sample - 3), std::min(d.db.sample_count() - 1, expected.matches[0].sample + 5)};
+    if (i % 2) {
+      q.hints = hints;
+      q.hint_count = 2;
+    }
+    TopK exact;
+    brute.search(q, exact);
+    float previous_best = std::numeric_limits<float>::infinity();
+    for (const long long limit : limits) {
+      q.work_limit = limit;
+      TopK got;
+      if (i % 4 < 2) tree.search(q, got, scratch);  // best-first at cold starts
+      else tree.search(q, got);                     // depth-first always
+      INFO("query " << i << ", limit " << limit);
+      REQUIRE(got.count >= 1);
+      for (int k = 0; k < got.count; ++k) {
+        const auto ku = static_cast<std::size_t>(k);
+        REQUIRE(got.sample[ku] >= 0);
+        REQUIRE(got.sample[ku] < d.db.sample_count());
+        // every reported cost is the sample's real distance
+        CHECK(got.cost[ku] == detail::weighted_distance(d.db.feature_row(got.sample[ku]), q.target, q.weight, d.db.feature_stride(),
+                                                        std::numeric_limits<float>::infinity()));
+      }
+      // the truncated traversal is a prefix of the longer one: never worse with more work
+      CHECK(got.cost[0] <= previous_best);
+      previous_best = got.cost[0];
+      CHECK(got.cost[0] >= exact.cost[0]);
+      if (got.complete) {
+        ++complete_checked;
+        REQUIRE(got.count == exact.count);
+        for (int k = 0; k < got.count; ++k) CHECK(got.sample[static_cast<std::size_t>(k)] == exact.sample[static_cast<std::size_t>(k)]);
+      } else {
+        ++cut;
+      }
+      if (limit == 1000000000LL) CHECK(got.complete);
+    }
+  }
+  // both outcomes were exercised
+  CHECK(cut > 0);
+  CHECK(complete_checked > 0);
+
+  // The brute force honours the limit too: the best of the first N samples.
+  SearchQuery q;
+  make_query(rng, r);
+  reference.solve(r.query, expected);
+  q.target = reference.last_target();
+  q.weight = reference.last_weight();
+  q.work_limit = 100;
+  TopK got;
+  brute.search(q, got);
+  CHECK_FALSE(got.complete);
+  float best = std::numeric_limits<float>::infinity();
+  for (int s = 0; s < 100; ++s)
+    best = std::min(best, detail::weighted_distance(d.db.feature_row(s), q.target, q.weight, d.db.feature_stride(), std::numeric_limits<float>::infinity()));
+  CHECK(got.cost[0] == best);
+  CHECK(got.sample[0] < 100);
+
+  // ReplacementQuery::work_limit reaches the search; 0 (the default) is exact.
+  ReplacementSolver<> solver(d.db);
+  ReplacementResult result;
+  r.query.work_limit = 1;
+  solver.solve(r.query, result);
+  CHECK_FALSE(result.complete);
+  CHECK(result.match_count >= 1);
+  solver.reset();
+  r.query.work_limit = 0;
+  solver.solve(r.query, result);
+  CHECK(result.complete);
+  CHECK(result.matches[0].sample == expected.matches[0].sample);
+}

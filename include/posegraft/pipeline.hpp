@@ -77,6 +77,11 @@ struct PipelineConfig {
   /// Blend weight of match i: exp(-(cost_i - cost_0) / (blend_softness * cost_0 + 1e-3)).
   /// Small values follow q-hat alone; large values average the k matches evenly.
   float blend_softness = 0.5f;
+  /// Work limit of the Eq. 1 search per frame (ReplacementQuery::work_limit): 0 = the
+  /// exact argmin on every frame; N > 0 bounds the frame's search cost and may, on the
+  /// frames that reach it, use the best sample found so far (PipelineOutput::
+  /// search_complete). Measured: docs/pipeline.md.
+  long long search_work_limit = 0;
 
   PipelineConfig() noexcept { confidence.range_of_motion_enabled = false; }
 };
@@ -95,6 +100,8 @@ struct PipelineOutput {
   std::array<Match, kMaxTopK> matches;
   /// Which replacement candidate the Integrator used (0 = the blend, i > 0 = match i-1), -1 none.
   int candidate_used = -1;
+  /// false when PipelineConfig::search_work_limit stopped this frame's search early.
+  bool search_complete = true;
 };
 
 template <class Components = DefaultComponents>
@@ -282,9 +289,11 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   query_.previous_output = have_previous_ ? &previous_output_ : nullptr;
   query_.weights = &config_.weights;
   query_.top_k = config_.top_k;
+  query_.work_limit = config_.search_work_limit;
 
   int candidate_count = 0;
   result_.match_count = 0;
+  result_.complete = true;
   if (any_replaced && database_->sample_count() > 0) {
     solver_.solve(query_, result_);
     blend_candidates(have_previous_ ? previous_output_ : clean_.pose);
@@ -303,6 +312,7 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   for (int j = 0; j < joint_count_; ++j) out_.replaced[static_cast<std::size_t>(j)] = out_.replacement_weight[static_cast<std::size_t>(j)] > 0.f;
   out_.match_count = result_.match_count;
   out_.matches = result_.matches;
+  out_.search_complete = result_.complete;
 
   previous_output_ = out_.pose;
   have_previous_ = true;

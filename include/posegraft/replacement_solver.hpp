@@ -72,6 +72,10 @@ struct ReplacementQuery {
   const Pose* previous_output = nullptr;        ///< r_{t-1}; nullptr on the first frame
   const ReplacementWeights* weights = nullptr;  ///< nullptr = defaults
   int top_k = 1;                                ///< 1..kMaxTopK (clamped)
+  /// 0 (default): the exact argmin. N > 0: the search stops after N bounds and
+  /// distances with the best samples seen (policies that support it; see
+  /// SearchQuery::work_limit) and ReplacementResult::complete tells whether it got there.
+  long long work_limit = 0;
 };
 
 struct Match {
@@ -83,6 +87,8 @@ struct ReplacementResult {
   int match_count = 0;
   std::array<Match, kMaxTopK> matches;  ///< ascending cost (ties: smaller sample); matches[0] = q^
   Pose composed;                        ///< Eq. 2 with q^ (a copy of the input when match_count == 0)
+  /// false when ReplacementQuery::work_limit stopped the search before it proved q^ exact.
+  bool complete = true;
 };
 
 namespace detail {
@@ -224,6 +230,7 @@ void ReplacementSolver<Search>::solve(const ReplacementQuery& q, ReplacementResu
   const Pose& p = *q.input;
   result.composed = p;
   result.match_count = 0;
+  result.complete = true;
   if (db_->sample_count() == 0) return;
   prepare(q);
   SearchQuery sq;
@@ -233,12 +240,14 @@ void ReplacementSolver<Search>::solve(const ReplacementQuery& q, ReplacementResu
   sq.hints = hints_.data();
   sq.hint_count = hint_count_;
   sq.stats = stats_;
+  sq.work_limit = q.work_limit;
   if constexpr (detail::has_scratch<Search>::value) {
     search_->search(sq, top_, scratch_);
   } else {
     search_->search(sq, top_);
   }
   result.match_count = top_.count;
+  result.complete = top_.complete;
   hint_count_ = 0;
   for (int i = 0; i < top_.count; ++i) {
     const auto iu = static_cast<std::size_t>(i);

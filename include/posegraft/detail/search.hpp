@@ -12,7 +12,9 @@
 // and optionally a per-caller scratch type, which ReplacementSolver then owns:
 //     struct Scratch { explicit Scratch(const P&); };   // setup: may allocate
 //     void search(const SearchQuery&, TopK&, Scratch&) const noexcept;
-// search() fills the k best samples in ascending (cost, sample index) order.
+// search() fills the k best samples in ascending (cost, sample index) order. A policy
+// may honour SearchQuery::work_limit (an anytime search: stop early, TopK::complete =
+// false); one that ignores it answers exactly and leaves complete = true.
 //
 // Policies here:
 //   BruteForceSearch  the reference: every row, no pruning.
@@ -99,6 +101,12 @@ struct SearchQuery {
   const int* hints = nullptr;     ///< samples to evaluate first (warm start); any valid indices
   int hint_count = 0;
   SearchStats* stats = nullptr;   ///< when set, counters are added to it
+  /// Work limit (anytime search): after this many bounds and distances (hints
+  /// included), and once it holds top_k samples, a policy that supports it stops with
+  /// the best samples found so far and sets TopK::complete = false. The traversal
+  /// order does not depend on the limit, so more work never gives a worse answer.
+  /// 0 = no limit: the exact answer. BoxTreeSearch and BruteForceSearch support it.
+  long long work_limit = 0;
 };
 
 /// The k best (cost, sample) pairs so far, ascending; ties by smaller sample index.
@@ -107,10 +115,14 @@ struct TopK {
   int count = 0;
   std::array<float, kMaxTopK> cost{};
   std::array<int, kMaxTopK> sample{};
+  /// false when the search stopped at SearchQuery::work_limit before proving that
+  /// these are the k best (they are then the best of the samples it looked at).
+  bool complete = true;
 
   void reset(int k_) noexcept {
     k = k_ < 1 ? 1 : (k_ > kMaxTopK ? kMaxTopK : k_);
     count = 0;
+    complete = true;
   }
   /// Costs strictly greater than this cannot enter.
   float bound() const noexcept { return count < k ? std::numeric_limits<float>::infinity() : cost[static_cast<std::size_t>(k - 1)]; }
@@ -697,7 +709,14 @@ class BruteForceSearch {
     const int stride = db_->feature_stride();
     const int n = db_->sample_count();
     const float inf = std::numeric_limits<float>::infinity();
-    for (int s = 0; s < n; ++s) out.offer(detail::weighted_distance(db_->feature_row(s), q.target, q.weight, stride, inf), s);
+    const long long limit = q.work_limit > 0 ? std::max<long long>(q.work_limit, out.k) : n;
+    for (int s = 0; s < n; ++s) {
+      if (s >= limit) {
+        out.complete = false;
+        return;
+      }
+      out.offer(detail::weighted_distance(db_->feature_row(s), q.target, q.weight, stride, inf), s);
+    }
   }
 
  private:
@@ -1183,14 +1202,21 @@ void BoxTreeSearch::depth_first(const SearchQuery& q, TopK& out, const BoundOf& 
   int top = 0;
   stack[top++] = Entry{0, bound_of(0, out.bound())};
   if (q.stats) ++q.stats->boxes;
+  long long work = q.hint_count + 1;
   while (top > 0) {
     const Entry e = stack[--top];
     if (e.bound > out.bound()) continue;
+    if (q.work_limit > 0 && work >= q.work_limit && out.count == out.k) {
+      out.complete = false;
+      return;
+    }
     const Node& nd = nodes_[static_cast<std::size_t>(e.node)];
     if (nd.child_count == 0) {
       evaluate_leaf(q, out, nd, row_bound);
+      work += nd.count;
       continue;
     }
+    work += nd.child_count;
     const float bound = out.bound();
     Entry kids[16];
     int m = 0;
@@ -1217,15 +1243,22 @@ void BoxTreeSearch::best_first(const SearchQuery& q, TopK& out, Entry* heap, con
   const auto later = [](const Entry& a, const Entry& b) { return a.bound > b.bound || (a.bound == b.bound && a.node > b.node); };
   heap[size++] = Entry{0, bound_of(0, out.bound())};
   if (q.stats) ++q.stats->boxes;
+  long long work = q.hint_count + 1;
   while (size > 0) {
     std::pop_heap(heap, heap + size, later);
     const Entry e = heap[--size];
     if (e.bound > out.bound()) break;  // every other pending bound is at least as large
+    if (q.work_limit > 0 && work >= q.work_limit && out.count == out.k) {
+      out.complete = false;
+      return;
+    }
     const Node& nd = nodes_[static_cast<std::size_t>(e.node)];
     if (nd.child_count == 0) {
       evaluate_leaf(q, out, nd, row_bound);
+      work += nd.count;
       continue;
     }
+    work += nd.child_count;
     const float bound = out.bound();
     for (int c = nd.child_begin; c < nd.child_begin + nd.child_count; ++c) {
       const float b = bound_of(c, bound);
