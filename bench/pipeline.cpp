@@ -13,7 +13,9 @@
 // clips either way. Every frame is timed; the sequence is replayed N times
 // (reset() between replays, so each replay's first frame -- no warm start -- is in the
 // figures). --work-limit W sets PipelineConfig::search_work_limit (0 = exact, the
-// default); the frames whose search it cut are counted. Baseline in the same run: JointConfidence::evaluate alone on the same
+// default); the frames whose search it cut are counted. Also printed: the mean joint
+// position error against the truth on frames with a corrupted joint, input and output
+// (first replay). Baseline in the same run: JointConfidence::evaluate alone on the same
 // frames. Prints median / p99 / max in microseconds and the ratio to the baseline.
 #include <posegraft/posegraft.hpp>
 
@@ -89,11 +91,27 @@ int main(int argc, char** argv) try {
   ConfidenceLabels labels;
   std::vector<double> ours, base;
   long long searched = 0, cut = 0;  // frames with a search, and those the work limit cut
+  // Repair quality on the first replay (the replays are identical): mean joint position
+  // error against the truth on the frames with a corrupted joint (as tests/test_pipeline.cpp).
+  double raw_sum = 0.0, ours_sum = 0.0;
+  long long faulty = 0;
+  const auto position_error = [&layout](const Pose& a, const Pose& b) {
+    GlobalPose ga, gb;
+    Pose a2 = a, b2 = b;
+    a2.root_translation_m = b2.root_translation_m = glm::vec3(0.f);
+    forward_kinematics(layout, a2, ga);
+    forward_kinematics(layout, b2, gb);
+    double sum = 0.0;
+    for (int j = 0; j < layout.joint_count(); ++j)
+      sum += glm::length(ga.positions_m[static_cast<std::size_t>(j)] - gb.positions_m[static_cast<std::size_t>(j)]);
+    return sum / layout.joint_count();
+  };
   using Clock = std::chrono::steady_clock;
   for (int r = 0; r < repeat; ++r) {
     pipeline.reset();
     confidence.reset();
-    for (const Frame& f : input.frames) {
+    for (std::size_t fi = 0; fi < input.frames.size(); ++fi) {
+      const Frame& f = input.frames[fi];
       const auto t0 = Clock::now();
       const PipelineOutput& out = pipeline.process(f);
       const auto t1 = Clock::now();
@@ -102,6 +120,14 @@ int main(int argc, char** argv) try {
       if (out.pose.joint_count != layout.joint_count()) return 3;
       searched += out.match_count > 0;
       cut += !out.search_complete;
+      bool corrupted = false;
+      for (int j = 0; j < layout.joint_count(); ++j) corrupted = corrupted || input.corrupted[fi][static_cast<std::size_t>(j)];
+      if (r == 0 && corrupted) {
+        const Pose& truth = held.frames[static_cast<std::size_t>(input.truth_frame[fi])];
+        raw_sum += position_error(f.pose, truth);
+        ours_sum += position_error(out.pose, truth);
+        ++faulty;
+      }
       ours.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
       base.push_back(std::chrono::duration<double, std::micro>(t2 - t1).count());
     }
@@ -114,8 +140,10 @@ int main(int argc, char** argv) try {
     std::printf("database: %d poses (cache %s)", database.sample_count(), cache.c_str());
   std::printf("; input %s, %zu frames x %d replays, top_k %d, work limit %lld\n", fs::path(files[input_index]).filename().string().c_str(),
               input.frames.size(), repeat, pipeline.config().top_k, pipeline.config().search_work_limit);
-  std::printf("{\"method\":\"pipeline\",\"poses\":%d,\"median_us\":%.2f,\"p99_us\":%.2f,\"max_us\":%.2f,\"searched_frames\":%lld,\"cut_frames\":%lld}\n",
-              database.sample_count(), m, p99, mx, searched, cut);
+  std::printf("{\"method\":\"pipeline\",\"poses\":%d,\"median_us\":%.2f,\"p99_us\":%.2f,\"max_us\":%.2f,\"searched_frames\":%lld,\"cut_frames\":%lld,"
+              "\"faulty_frames\":%lld,\"raw_faulty_mm\":%.2f,\"faulty_mm\":%.2f}\n",
+              database.sample_count(), m, p99, mx, searched, cut, faulty, faulty ? 1000.0 * raw_sum / faulty : 0.0,
+              faulty ? 1000.0 * ours_sum / faulty : 0.0);
   std::printf("{\"method\":\"confidence_only\",\"poses\":%d,\"median_us\":%.2f,\"p99_us\":%.2f}\n", database.sample_count(),
               bm, bp99);
   std::printf("pipeline / confidence stage alone: %.1fx (median), %.1fx (p99)\n", m / bm, p99 / bp99);
