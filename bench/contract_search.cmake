@@ -1,0 +1,57 @@
+# The relied-upon interface of posegraft-bench-search (issue 4):
+#   posegraft-bench-search --poses N --queries Q --json
+# prints one JSON object per method per line with at least the keys method, poses,
+# median_us, p99_us, recall_at_1, and the methods include brute_force and default.
+# Run by ctest (bench_search_contract) on the sample clips; checks the contract, not speed.
+#   cmake -DBENCH=<program> -DDATA=<dir> -DPOSES=<N> -DQUERIES=<Q> -P contract_search.cmake
+cmake_minimum_required(VERSION 3.19)  # string(JSON), IN_LIST
+foreach(var BENCH DATA POSES QUERIES)
+  if(NOT DEFINED ${var})
+    message(FATAL_ERROR "contract_search.cmake: -D${var}=... is required")
+  endif()
+endforeach()
+execute_process(COMMAND ${BENCH} --poses ${POSES} --queries ${QUERIES} --json --data ${DATA}
+  OUTPUT_VARIABLE out ERROR_VARIABLE err RESULT_VARIABLE rc)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "posegraft-bench-search exited with ${rc}: ${err}")
+endif()
+string(REGEX REPLACE "\n+$" "" out "${out}")
+string(REPLACE "\n" ";" lines "${out}")
+set(methods)
+foreach(line IN LISTS lines)
+  string(JSON type ERROR_VARIABLE e TYPE "${line}")
+  if(e OR NOT type STREQUAL "OBJECT")
+    message(FATAL_ERROR "not a JSON object per line: '${line}'")
+  endif()
+  foreach(key method poses median_us p99_us recall_at_1)
+    string(JSON value ERROR_VARIABLE e GET "${line}" ${key})
+    if(e)
+      message(FATAL_ERROR "line without key '${key}': ${line}")
+    endif()
+    set(${key} "${value}")
+  endforeach()
+  if(NOT poses EQUAL POSES)
+    message(FATAL_ERROR "${method}: poses ${poses}, expected ${POSES}")
+  endif()
+  foreach(key median_us p99_us)
+    if(NOT "${${key}}" MATCHES "^[0-9]+(\\.[0-9]+)?$" OR "${${key}}" MATCHES "^0(\\.0*)?$")
+      message(FATAL_ERROR "${method}: ${key} '${${key}}' is not a positive number")
+    endif()
+  endforeach()
+  if(NOT recall_at_1 MATCHES "^(0(\\.[0-9]+)?|1(\\.0*)?)$")
+    message(FATAL_ERROR "${method}: recall_at_1 '${recall_at_1}' is not in [0, 1]")
+  endif()
+  # exact methods: the brute force's answers on every query
+  if(method MATCHES "^(brute_force|default|box_tree_.*|run_boxes|flann_seeded|flann_kdtree_exact)$"
+     AND NOT recall_at_1 MATCHES "^1(\\.0*)?$")
+    message(FATAL_ERROR "${method} is exact but recall_at_1 = ${recall_at_1}")
+  endif()
+  list(APPEND methods ${method})
+endforeach()
+foreach(required brute_force default)
+  if(NOT required IN_LIST methods)
+    message(FATAL_ERROR "no '${required}' line; methods: ${methods}")
+  endif()
+endforeach()
+list(LENGTH methods n)
+message(STATUS "posegraft-bench-search --poses ${POSES} --queries ${QUERIES} --json: ${n} methods, contract kept")
