@@ -558,8 +558,12 @@ TEST_CASE("Search kernels: every implementation gives the same bits; bounds neve
 TEST_CASE("Work limit: the anytime search stops where told and never claims an answer it did not prove", "[solver]") {
   const Data& d = data();
   ReplacementSolver<BruteForceSearch> reference(d.db);
-  const BoxTreeSearch tree(d.db);
-  BoxTreeSearch::Scratch scratch(tree);
+  // Two traversals under a limit: depth-first (the default below kLargeDatabase samples)
+  // and best-first (from kLargeDatabase samples; forced here by best_first_always).
+  BoxTreeSearch::Options by_bound;
+  by_bound.best_first_always = true;
+  const BoxTreeSearch depth_tree(d.db), bound_tree(d.db, by_bound);
+  BoxTreeSearch::Scratch depth_scratch(depth_tree), bound_scratch(bound_tree);
   const BruteForceSearch brute(d.db);
   std::mt19937 rng(17);
   RandomQuery r;
@@ -585,8 +589,9 @@ TEST_CASE("Work limit: the anytime search stops where told and never claims an a
     for (const long long limit : limits) {
       q.work_limit = limit;
       TopK got;
-      if (i % 4 < 2) tree.search(q, got, scratch);  // best-first at cold starts
-      else tree.search(q, got);                     // depth-first always
+      if (i % 3 == 0) depth_tree.search(q, got, depth_scratch);  // best-first at cold starts
+      else if (i % 3 == 1) bound_tree.search(q, got, bound_scratch);  // best-first always
+      else depth_tree.search(q, got);  // depth-first always
       INFO("query " << i << ", limit " << limit);
       REQUIRE(got.count >= 1);
       for (int k = 0; k < got.count; ++k) {

@@ -104,7 +104,8 @@ struct SearchQuery {
   /// Work limit (anytime search): after this many bounds and distances (hints
   /// included), and once it holds top_k samples, a policy that supports it stops with
   /// the best samples found so far and sets TopK::complete = false. The traversal
-  /// order does not depend on the limit, so more work never gives a worse answer.
+  /// order does not depend on the limit's value, so more work never gives a worse
+  /// answer (BoxTreeSearch: best-first under a limit from kLargeDatabase samples).
   /// 0 = no limit: the exact answer. BoxTreeSearch and BruteForceSearch support it.
   long long work_limit = 0;
 };
@@ -793,8 +794,9 @@ class BoxTreeSearch {
   /// Depth-first, nearest child first (no scratch needed).
   void search(const SearchQuery& q, TopK& out) const noexcept;
   /// Best-first (smallest lower bound first) at a cold start, when no hint gives a
-  /// bound, so that only nodes below the final k-th cost are expanded; depth-first
-  /// otherwise (measured: docs/benchmarks.md).
+  /// bound, so that only nodes below the final k-th cost are expanded, and with a
+  /// work limit from kLargeDatabase samples; depth-first otherwise (measured:
+  /// docs/benchmarks.md).
   void search(const SearchQuery& q, TopK& out, Scratch& scratch) const noexcept;
 
   /// Testing aid (setup time, allocates): the lower bounds this tree computes for query
@@ -1324,7 +1326,14 @@ inline void BoxTreeSearch::search(const SearchQuery& q, TopK& out) const noexcep
 }
 
 inline void BoxTreeSearch::search(const SearchQuery& q, TopK& out, Scratch& scratch) const noexcept {
-  if ((q.hint_count > 0 && !options_.best_first_always) || scratch.heap.size() < nodes_.size() + 1) {
+  // Best-first at cold starts, and in a large database (kLargeDatabase samples) whenever
+  // a work limit may cut the search: it looks at the nodes in order of their bound, so
+  // what it has seen when cut is the most promising part of the database, where the
+  // depth-first descent from the hints is still among near-duplicates. In smaller
+  // databases the depth-first search has usually found the answer when cut and costs
+  // less per unit of work (measured: docs/benchmarks.md, "A work limit per frame").
+  const bool by_bound = q.hint_count == 0 || options_.best_first_always || (q.work_limit > 0 && db_->sample_count() >= kLargeDatabase);
+  if (!by_bound || scratch.heap.size() < nodes_.size() + 1) {
     search(q, out);
     return;
   }
