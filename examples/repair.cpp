@@ -14,6 +14,7 @@
 #include "support/run_record.hpp"
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -28,7 +29,8 @@ const char* const kUsage =
     "usage: posegraft-repair --database DIR --input IN.bvh [--states STATES.csv] --output OUT.bvh\n"
     "                        [--input-format bvh|kinect2-csv]\n"
     "                        [--labels LABELS.csv] [--limits LIMITS.txt] [--top-k K] [--alpha A] [--beta B]\n"
-    "                        [--crossfade SECONDS] [--fade-in SECONDS] [--no-mirror] [--html PLAYER.html] [--quiet]\n";
+    "                        [--crossfade SECONDS] [--fade-in SECONDS] [--search-work-limit N] [--no-mirror]\n"
+    "                        [--html PLAYER.html] [--quiet]\n";
 
 struct Options {
   std::string database, input, states, output, labels, limits, html;
@@ -38,6 +40,7 @@ struct Options {
   float beta = ReplacementWeights{}.beta;
   float crossfade_s = IntegratorConfig{}.crossfade_s;
   float fade_in_s = IntegratorConfig{}.fade_in_s;
+  long long search_work_limit = 0;  // PipelineConfig::search_work_limit (0 = exact)
   bool mirror = true;
   bool quiet = false;
 };
@@ -81,6 +84,11 @@ Options parse_options(int argc, char** argv) {
     else if (a == "--beta") o.beta = static_cast<float>(parse_number(a, value()));
     else if (a == "--crossfade") o.crossfade_s = static_cast<float>(parse_number(a, value()));
     else if (a == "--fade-in") o.fade_in_s = static_cast<float>(parse_number(a, value()));
+    else if (a == "--search-work-limit") {
+      const double n = parse_number(a, value());
+      if (n < 0 || n > 1e15 || n != std::floor(n)) throw UsageError{"--search-work-limit: expected an integer >= 0 (0 = exact search)"};
+      o.search_work_limit = static_cast<long long>(n);
+    }
     else if (a == "--no-mirror") o.mirror = false;
     else if (a == "--quiet") o.quiet = true;
     else throw UsageError{"unknown option '" + a + "'"};
@@ -193,6 +201,7 @@ int run(const Options& o) {
   config.weights.beta = o.beta;
   config.integrator.crossfade_s = o.crossfade_s;
   config.integrator.fade_in_s = o.fade_in_s;
+  config.search_work_limit = o.search_work_limit;
   Pipeline<> pipeline(database, std::move(limits), config);
 
   // --- the per-frame loop ------------------------------------------------------------
@@ -203,7 +212,7 @@ int run(const Options& o) {
   repaired.frames.reserve(motion.frames.size());
   std::vector<std::array<const char*, kMaxJoints>> labels(motion.frames.size());
   std::array<long long, 6> flagged_by_cue{};
-  long long replaced_joint_frames = 0;
+  long long replaced_joint_frames = 0, searches_cut = 0;
   double seconds = 0.0;
   Frame frame(skeleton.joint_count());
   posegraft_examples::RunRecord record;
@@ -223,6 +232,7 @@ int run(const Options& o) {
     const auto t0 = std::chrono::steady_clock::now();
     const PipelineOutput& out = pipeline.process(frame);
     seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    searches_cut += !out.search_complete;
     if (!o.html.empty()) record.add(frame, out);
     Pose pose = out.pose;
     pose.root_translation_m = motion.frames[f].root_translation_m;  // root translation kept
@@ -258,13 +268,15 @@ int run(const Options& o) {
     std::printf(
         "posegraft-repair: %d frames, %d joints, database %d samples; flagged joint-frames by cue: sensor %lld, "
         "continuity %lld, range_of_motion %lld, interference %lld, hierarchy %lld; replaced joint-frames %lld; "
-        "%.1f us/frame\n",
+        "%.1f us/frame",
         motion.frame_count(), skeleton.joint_count(), database.sample_count(),
         flagged_by_cue[static_cast<std::size_t>(Cue::sensor)], flagged_by_cue[static_cast<std::size_t>(Cue::continuity)],
         flagged_by_cue[static_cast<std::size_t>(Cue::range_of_motion)],
         flagged_by_cue[static_cast<std::size_t>(Cue::interference)],
         flagged_by_cue[static_cast<std::size_t>(Cue::hierarchy)], replaced_joint_frames,
         1e6 * seconds / static_cast<double>(motion.frame_count()));
+    if (o.search_work_limit > 0) std::printf("; searches cut by the work limit %lld", searches_cut);
+    std::printf("\n");
     if (kinect) print_plausibility(skeleton, sensor.frames, motion, repaired, pipeline.confidence());
   }
   return 0;

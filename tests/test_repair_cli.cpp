@@ -123,6 +123,24 @@ TEST_CASE("posegraft-repair writes the repaired motion and the labels", "[cli]")
   CHECK_THAT(page, !Catch::Contains("http://") && !Catch::Contains("https://"));
 }
 
+TEST_CASE("posegraft-repair --search-work-limit cuts the search and the summary says how often", "[cli]") {
+  Workspace w;
+  const fs::path out = w.dir / "out.bvh";
+  const Run exact = w.run(w.base() + " --output \"" + out.string() + "\"");
+  REQUIRE(exact.exit_code == 0);
+  CHECK_THAT(exact.out, !Catch::Contains("searches cut"));  // the default summary is unchanged
+  const Run cut = w.run(w.base() + " --output \"" + out.string() + "\" --search-work-limit 1");
+  INFO(cut.err);
+  REQUIRE(cut.exit_code == 0);
+  CHECK(line_count(cut.out) == 1);
+  CHECK_THAT(cut.out, Catch::Contains("searches cut by the work limit "));
+  // one unit of work never proves an answer on this database: every search was cut
+  const std::string n = cut.out.substr(cut.out.rfind(' ') + 1);
+  CHECK(std::stoll(n) > 0);
+  const io::BvhFile in = io::read_bvh(w.input.string()), rep = io::read_bvh(out.string());
+  CHECK(rep.motion.frame_count() == in.motion.frame_count());
+}
+
 TEST_CASE("posegraft-repair uses the sensor states and completes missing joints", "[cli]") {
   Workspace w;
   const io::BvhFile in = io::read_bvh(w.input.string());
@@ -201,6 +219,7 @@ TEST_CASE("posegraft-repair rejects bad input with one clear line and no output"
       {"database folder missing", "--database \"" + (w.dir / "nodb").string() + "\" --input \"" + w.input.string() + "\"" + out_arg,
        "", "", 1, {"nodb", "not a directory"}},
       {"bad --top-k", w.base() + out_arg + " --top-k 0", "", "", 2, {"--top-k"}},
+      {"bad --search-work-limit", w.base() + out_arg + " --search-work-limit 2.5", "", "", 2, {"--search-work-limit"}},
   };
   for (const Case& c : cases) {
     INFO(c.what);
