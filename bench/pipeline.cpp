@@ -92,20 +92,9 @@ int main(int argc, char** argv) try {
   std::vector<double> ours, base;
   long long searched = 0, cut = 0;  // frames with a search, and those the work limit cut
   // Repair quality on the first replay (the replays are identical): mean joint position
-  // error against the truth on the frames with a corrupted joint (as tests/test_pipeline.cpp).
+  // error against the truth on the frames with a corrupted joint (eval::mean_joint_position_error_m).
   double raw_sum = 0.0, ours_sum = 0.0;
   long long faulty = 0;
-  const auto position_error = [&layout](const Pose& a, const Pose& b) {
-    GlobalPose ga, gb;
-    Pose a2 = a, b2 = b;
-    a2.root_translation_m = b2.root_translation_m = glm::vec3(0.f);
-    forward_kinematics(layout, a2, ga);
-    forward_kinematics(layout, b2, gb);
-    double sum = 0.0;
-    for (int j = 0; j < layout.joint_count(); ++j)
-      sum += glm::length(ga.positions_m[static_cast<std::size_t>(j)] - gb.positions_m[static_cast<std::size_t>(j)]);
-    return sum / layout.joint_count();
-  };
   using Clock = std::chrono::steady_clock;
   for (int r = 0; r < repeat; ++r) {
     pipeline.reset();
@@ -124,8 +113,8 @@ int main(int argc, char** argv) try {
       for (int j = 0; j < layout.joint_count(); ++j) corrupted = corrupted || input.corrupted[fi][static_cast<std::size_t>(j)];
       if (r == 0 && corrupted) {
         const Pose& truth = held.frames[static_cast<std::size_t>(input.truth_frame[fi])];
-        raw_sum += position_error(f.pose, truth);
-        ours_sum += position_error(out.pose, truth);
+        raw_sum += eval::mean_joint_position_error_m(layout, f.pose, truth);
+        ours_sum += eval::mean_joint_position_error_m(layout, out.pose, truth);
         ++faulty;
       }
       ours.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());

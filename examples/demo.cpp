@@ -17,6 +17,7 @@
 // Paths are relative to the current directory; the README runs it from the project root.
 #include <posegraft/posegraft.hpp>
 #include <posegraft/eval/fault_injector.hpp>
+#include <posegraft/eval/metrics.hpp>
 #include <posegraft/pipeline.hpp>
 
 #include "support/database_setup.hpp"
@@ -40,23 +41,6 @@ std::vector<bool> data_mask(const Skeleton& s) {
   std::vector<bool> draw(static_cast<std::size_t>(s.joint_count()));
   for (int j = 0; j < s.joint_count(); ++j) draw[static_cast<std::size_t>(j)] = is_data_joint(s.joint_name(j));
   return draw;
-}
-
-/// Mean over data joints of the FK position distance, root translation ignored, metres.
-double position_error(const Skeleton& s, const Pose& a, const Pose& b) {
-  Pose a0 = a, b0 = b;
-  a0.root_translation_m = b0.root_translation_m = glm::vec3(0.f);
-  GlobalPose ga, gb;
-  forward_kinematics(s, a0, ga);
-  forward_kinematics(s, b0, gb);
-  double sum = 0.0;
-  int n = 0;
-  for (int j = 0; j < s.joint_count(); ++j) {
-    if (!is_data_joint(s.joint_name(j))) continue;
-    sum += glm::length(ga.positions_m[static_cast<std::size_t>(j)] - gb.positions_m[static_cast<std::size_t>(j)]);
-    ++n;
-  }
-  return n ? sum / n : 0.0;
 }
 
 void draw_poses(const std::vector<io::BvhFile>& clips, const std::string& out) {
@@ -198,12 +182,12 @@ int run(int argc, char** argv) {
     const bool bad = std::any_of(input.corrupted[f].begin(), input.corrupted[f].begin() + skeleton.joint_count(),
                                  [](bool b) { return b; });
     if (bad) {
-      raw_faulty += position_error(skeleton, input.frames[f].pose, t);
-      ours_faulty += position_error(skeleton, out.pose, t);
+      raw_faulty += eval::mean_joint_position_error_m(skeleton, input.frames[f].pose, t);
+      ours_faulty += eval::mean_joint_position_error_m(skeleton, out.pose, t);
       ++faulty;
       faulty_frames.push_back(static_cast<int>(f));
     } else {
-      ours_clean += position_error(skeleton, out.pose, t);
+      ours_clean += eval::mean_joint_position_error_m(skeleton, out.pose, t);
       ++clean;
     }
   }

@@ -1,6 +1,8 @@
 // Fault injector: determinism, each fault model does what its comment says, the
-// ground-truth mask, limbs of every skeleton, dropped frames.
+// ground-truth mask, limbs of every skeleton, dropped frames; the repair error metric.
 #include "confidence_data.hpp"
+
+#include <posegraft/eval/metrics.hpp>
 
 #include <catch2/catch.hpp>
 
@@ -233,4 +235,25 @@ TEST_CASE("Dropped frames leave real gaps in the time stamps", "[faults]") {
     for (int j = 0; j < l.joint_count; ++j) flagged += l.evaluated[static_cast<std::size_t>(j)] && l.decided_by[static_cast<std::size_t>(j)] == Cue::continuity;
   }
   CHECK(flagged == 0);
+}
+
+TEST_CASE("mean_joint_position_error_m: root translation ignored, fingers and eyes left out", "[faults][metrics]") {
+  const Motion walk = cmu_walk();
+  const Skeleton& s = walk.skeleton;
+  const Pose& a = walk.frames[10];
+  CHECK(eval::mean_joint_position_error_m(s, a, a) == 0.0);
+  Pose moved = a;
+  moved.root_translation_m += glm::vec3(1.f, 2.f, 3.f);  // the sensor's translation, not the repair's
+  CHECK(eval::mean_joint_position_error_m(s, a, moved) == 0.0);
+  Pose finger = a;  // a joint without data moves only itself and other dataless joints
+  const int thumb = s.find("lThumb1");
+  REQUIRE(thumb >= 0);
+  finger.local_rotations[static_cast<std::size_t>(thumb)] = math::from_axis_angle(glm::vec3(0.f, 0.f, 1.f), 1.f);
+  CHECK(eval::mean_joint_position_error_m(s, a, finger) == 0.0);
+  // a real change: 60 frames later (2 s of walking) the legs and arms are elsewhere
+  const Pose& b = walk.frames[70];
+  const double e = eval::mean_joint_position_error_m(s, a, b);
+  CHECK(e > 0.01);
+  CHECK(e < 1.0);
+  CHECK(eval::mean_joint_position_error_m(s, b, a) == Approx(e).epsilon(1e-12));
 }

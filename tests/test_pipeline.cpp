@@ -7,6 +7,7 @@
 // that carry data (fingers and eyes aside).
 #include <posegraft/posegraft.hpp>
 #include <posegraft/eval/fault_injector.hpp>
+#include <posegraft/eval/metrics.hpp>
 #include <posegraft/pipeline.hpp>
 
 #include "test_support.hpp"
@@ -52,29 +53,6 @@ HeldOut make_held_out(const std::string& clip) {
   return h;
 }
 
-std::vector<bool> data_joints(const Skeleton& s) {
-  std::vector<bool> keep(static_cast<std::size_t>(s.joint_count()));
-  for (int j = 0; j < s.joint_count(); ++j) keep[static_cast<std::size_t>(j)] = !is_dataless_joint_name(s.joint_name(j));
-  return keep;
-}
-
-/// Mean over data joints of |FK(a) - FK(b)|, metres.
-double position_error(const Skeleton& s, const std::vector<bool>& keep, const Pose& a, const Pose& b) {
-  GlobalPose ga, gb;
-  Pose a2 = a, b2 = b;
-  a2.root_translation_m = b2.root_translation_m = glm::vec3(0.f);  // translation is the sensor's, not ours
-  forward_kinematics(s, a2, ga);
-  forward_kinematics(s, b2, gb);
-  double sum = 0.0;
-  int n = 0;
-  for (int j = 0; j < s.joint_count(); ++j) {
-    if (!keep[static_cast<std::size_t>(j)]) continue;
-    sum += glm::length(ga.positions_m[static_cast<std::size_t>(j)] - gb.positions_m[static_cast<std::size_t>(j)]);
-    ++n;
-  }
-  return sum / n;
-}
-
 }  // namespace
 
 TEST_CASE("Clean motion passes through almost unchanged", "[pipeline]") {
@@ -87,14 +65,13 @@ TEST_CASE("Clean motion passes through almost unchanged", "[pipeline]") {
     HeldOut h = make_held_out(clip);
     const Skeleton& s = h.truth.skeleton;
     Pipeline<> pipeline(h.database, h.limits);
-    const std::vector<bool> keep = data_joints(s);
     double clip_sum = 0.0;
     Frame frame(s.joint_count());
     for (int f = 0; f < h.truth.frame_count(); ++f) {
       frame.time_s = f * h.truth.frame_time_s;
       frame.pose = h.truth.frames[static_cast<std::size_t>(f)];
       const PipelineOutput& out = pipeline.process(frame);
-      clip_sum += position_error(s, keep, out.pose, frame.pose);
+      clip_sum += eval::mean_joint_position_error_m(s, out.pose, frame.pose);
     }
     WARN(clip << ": clean frames changed by " << 1000.0 * clip_sum / h.truth.frame_count() << " mm on average");
     sum += clip_sum;
@@ -113,7 +90,6 @@ TEST_CASE("Injected faults are repaired to at most 40% of the raw error", "[pipe
     INFO(clip);
     HeldOut h = make_held_out(clip);
     const Skeleton& s = h.truth.skeleton;
-    const std::vector<bool> keep = data_joints(s);
     double clip_raw = 0.0, clip_ours = 0.0;
     eval::FaultConfig faults;
     faults.events_per_second = 1.5;  // short clips: make sure every clip has faults
@@ -124,9 +100,9 @@ TEST_CASE("Injected faults are repaired to at most 40% of the raw error", "[pipe
       const PipelineOutput& out = pipeline.process(input.frames[fu]);
       bool faulty = false;
       for (int j = 0; j < s.joint_count(); ++j) faulty = faulty || input.corrupted[fu][static_cast<std::size_t>(j)];
-      const double ours = position_error(s, keep, out.pose, truth);
+      const double ours = eval::mean_joint_position_error_m(s, out.pose, truth);
       if (faulty) {
-        const double raw = position_error(s, keep, input.frames[fu].pose, truth);
+        const double raw = eval::mean_joint_position_error_m(s, input.frames[fu].pose, truth);
         raw_sum += raw;
         ours_sum += ours;
         clip_raw += raw;

@@ -41,3 +41,4 @@
 
 // Evaluation support (fault models with ground truth)
 #include "posegraft/eval/fault_injector.hpp"
+#include "posegraft/eval/metrics.hpp"
