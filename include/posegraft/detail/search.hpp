@@ -837,6 +837,13 @@ class BoxTreeSearch {
   struct NoRowBound {
     float operator()(int, float) const noexcept { return 0.f; }
   };
+  // SearchQuery::work_limit, checked by both traversals before each node: true (and
+  // out.complete = false) once `work` units are spent and out holds top_k samples.
+  static bool cut_by_work_limit(const SearchQuery& q, long long work, TopK& out) noexcept {
+    if (q.work_limit <= 0 || work < q.work_limit || out.count < out.k) return false;
+    out.complete = false;
+    return true;
+  }
   template <class RowBound>
   void evaluate_leaf(const SearchQuery& q, TopK& out, const Node& leaf, const RowBound& row_bound) const noexcept;
   template <class BoundOf, class RowBound>
@@ -1208,17 +1215,13 @@ void BoxTreeSearch::depth_first(const SearchQuery& q, TopK& out, const BoundOf& 
   while (top > 0) {
     const Entry e = stack[--top];
     if (e.bound > out.bound()) continue;
-    if (q.work_limit > 0 && work >= q.work_limit && out.count == out.k) {
-      out.complete = false;
-      return;
-    }
+    if (cut_by_work_limit(q, work, out)) return;
     const Node& nd = nodes_[static_cast<std::size_t>(e.node)];
+    work += nd.child_count == 0 ? nd.count : nd.child_count;  // rows of a leaf, else child bounds
     if (nd.child_count == 0) {
       evaluate_leaf(q, out, nd, row_bound);
-      work += nd.count;
       continue;
     }
-    work += nd.child_count;
     const float bound = out.bound();
     Entry kids[16];
     int m = 0;
@@ -1250,17 +1253,13 @@ void BoxTreeSearch::best_first(const SearchQuery& q, TopK& out, Entry* heap, con
     std::pop_heap(heap, heap + size, later);
     const Entry e = heap[--size];
     if (e.bound > out.bound()) break;  // every other pending bound is at least as large
-    if (q.work_limit > 0 && work >= q.work_limit && out.count == out.k) {
-      out.complete = false;
-      return;
-    }
+    if (cut_by_work_limit(q, work, out)) return;
     const Node& nd = nodes_[static_cast<std::size_t>(e.node)];
+    work += nd.child_count == 0 ? nd.count : nd.child_count;  // rows of a leaf, else child bounds
     if (nd.child_count == 0) {
       evaluate_leaf(q, out, nd, row_bound);
-      work += nd.count;
       continue;
     }
-    work += nd.child_count;
     const float bound = out.bound();
     for (int c = nd.child_begin; c < nd.child_begin + nd.child_count; ++c) {
       const float b = bound_of(c, bound);
