@@ -151,7 +151,7 @@ Options parse_options(int argc, char** argv) {
     else if (a == "--quiet") o.quiet = true;
     else if (a == "--search-work-limit") {
       const double v = parse_number(a, value());
-      if (!(v >= 0.0) || v != std::floor(v)) throw UsageError{"--search-work-limit: expected a non-negative integer"};
+      if (!(v >= 0.0) || v > 1e15 || v != std::floor(v)) throw UsageError{"--search-work-limit: expected a non-negative integer"};
       o.search_work_limit = static_cast<long long>(v);
     }
     else if (a == "--trace") o.trace_clip = value();
