@@ -29,8 +29,8 @@ const char* const kUsage =
     "usage: posegraft-repair --database DIR --input IN.bvh [--states STATES.csv] --output OUT.bvh\n"
     "                        [--input-format bvh|kinect2-csv]\n"
     "                        [--labels LABELS.csv] [--limits LIMITS.txt] [--top-k K] [--alpha A] [--beta B]\n"
-    "                        [--crossfade SECONDS] [--fade-in SECONDS] [--search-work-limit N] [--no-mirror]\n"
-    "                        [--html PLAYER.html] [--quiet]\n";
+    "                        [--crossfade SECONDS] [--fade-in SECONDS] [--noisy-smoothing SECONDS] [--search-work-limit N]\n"
+    "                        [--no-mirror] [--html PLAYER.html] [--quiet]\n";
 
 struct Options {
   std::string database, input, states, output, labels, limits, html;
@@ -40,6 +40,7 @@ struct Options {
   float beta = ReplacementWeights{}.beta;
   float crossfade_s = IntegratorConfig{}.crossfade_s;
   float fade_in_s = IntegratorConfig{}.fade_in_s;
+  float noisy_smoothing_s = PipelineConfig{}.noisy_smoothing_s;
   long long search_work_limit = 0;  // PipelineConfig::search_work_limit (0 = exact)
   bool mirror = true;
   bool quiet = false;
@@ -84,6 +85,7 @@ Options parse_options(int argc, char** argv) {
     else if (a == "--beta") o.beta = static_cast<float>(parse_number(a, value()));
     else if (a == "--crossfade") o.crossfade_s = static_cast<float>(parse_number(a, value()));
     else if (a == "--fade-in") o.fade_in_s = static_cast<float>(parse_number(a, value()));
+    else if (a == "--noisy-smoothing") o.noisy_smoothing_s = static_cast<float>(parse_number(a, value()));
     else if (a == "--search-work-limit") {
       const double n = parse_number(a, value());
       if (n < 0 || n > 1e15 || n != std::floor(n)) throw UsageError{"--search-work-limit: expected an integer >= 0 (0 = exact search)"};
@@ -99,6 +101,7 @@ Options parse_options(int argc, char** argv) {
   if (o.alpha < 0 || o.beta < 0) throw UsageError{"--alpha and --beta must be >= 0"};
   if (o.crossfade_s < 0) throw UsageError{"--crossfade must be >= 0"};
   if (o.fade_in_s < 0) throw UsageError{"--fade-in must be >= 0"};
+  if (o.noisy_smoothing_s < 0) throw UsageError{"--noisy-smoothing must be >= 0 (0 = noisy joints from the database too)"};
   return o;
 }
 
@@ -201,6 +204,7 @@ int run(const Options& o) {
   config.weights.beta = o.beta;
   config.integrator.crossfade_s = o.crossfade_s;
   config.integrator.fade_in_s = o.fade_in_s;
+  config.noisy_smoothing_s = o.noisy_smoothing_s;
   config.search_work_limit = o.search_work_limit;
   Pipeline<> pipeline(database, std::move(limits), config);
 

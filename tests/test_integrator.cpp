@@ -250,3 +250,34 @@ TEST_CASE("A joint replaced for a wrong measurement fades in from its last trust
   CHECK(weight[elbow] == 0.f);
   CHECK(std::memcmp(&out.local_rotations[elbow], &trusted, sizeof(glm::quat)) == 0);
 }
+
+TEST_CASE("IntegratorInput::fade_in_fast: those joints fade in over crossfade_s, the others over fade_in_s", "[integrator]") {
+  Setup s;
+  IntegratorConfig config;
+  config.crossfade_s = 0.1f;  // 3 frames at 30 fps
+  config.fade_in_s = 0.5f;    // 15 frames
+  config.smoothing_s = 0.f;
+  Integrator<> integrator(s.skeleton, nullptr, nullptr, config);
+  const auto fast = static_cast<std::size_t>(s.skeleton.index_of("ElbowLeft"));
+  const auto slow = static_cast<std::size_t>(s.skeleton.index_of("ElbowRight"));
+  std::array<bool, kMaxJoints> fast_fade{};
+  fast_fade[fast] = true;
+  Pose measured(s.skeleton.joint_count());
+  Pose candidate(s.skeleton.joint_count());
+  candidate.local_rotations[fast] = candidate.local_rotations[slow] = math::from_axis_angle(glm::vec3(1, 0, 0), 1.f);
+  const Pose* candidates[] = {&candidate};
+  std::array<float, kMaxJoints> weight{};
+  Pose out;
+  for (int f = 0; f < 20; ++f) {
+    s.replace[fast] = s.replace[slow] = f >= 2;
+    IntegratorInput in = s.input(measured, candidates);
+    in.fade_in_fast = &fast_fade;
+    integrator.integrate(in, out, weight);
+    const int into = std::max(0, f - 1);  // frames since the switch, this one included
+    INFO("frame " << f);
+    CHECK(weight[fast] == Approx(std::min(1.f, into * static_cast<float>(1.0 / 30.0) / config.crossfade_s)).margin(1e-5));
+    CHECK(weight[slow] == Approx(std::min(1.f, into * static_cast<float>(1.0 / 30.0) / config.fade_in_s)).margin(1e-5));
+  }
+  CHECK(weight[fast] == 1.f);
+  CHECK(weight[slow] == 1.f);
+}

@@ -110,11 +110,14 @@ TEST_CASE("A long clean run on every skeleton: nothing flagged, no flicker", "[c
     const std::vector<Frame> frames = to_frames(synthetic_motion(s, 1800));  // one minute at 30 fps
     ConfidenceLabels l;
     int flagged = 0;
+    int noisy = 0;
     for (const Frame& f : frames) {
       jc.evaluate(f, l);
       flagged += count_flagged(l);
+      for (int j = 0; j < l.joint_count; ++j) noisy += l.noisy[static_cast<std::size_t>(j)];
     }
     CHECK(flagged == 0);
+    CHECK(noisy == 0);
   }
 }
 
@@ -333,6 +336,62 @@ TEST_CASE("Hysteresis: a score hovering at a threshold does not flicker", "[conf
   CHECK(out[6].label[static_cast<std::size_t>(el)] == Label::low);
   CHECK(out[44].label[static_cast<std::size_t>(el)] == Label::low);
   CHECK(out[static_cast<std::size_t>(45 + cfg.release_frames)].label[static_cast<std::size_t>(el)] == Label::confident);
+}
+
+TEST_CASE("Jitter: a joint shaking back and forth is low by continuity and noisy; a jump, a flip, a freeze are not noisy", "[confidence][continuity]") {
+  for (const Skeleton& s : all_skeletons()) {
+    INFO(s.name());
+    const std::vector<eval::Limb> limbs = eval::find_limbs(s);
+    const LimitTable limits = LimitTable::defaults_for(s);
+    JointConfidence<> jc(s, limits);
+    for (bool leg : {false, true}) {
+      const int joint = limb_of(limbs, leg, true)->chain[0];
+      const auto uj = static_cast<std::size_t>(joint);
+      // +-20 degrees about the limit's reference axis on alternate frames for 0.5 s: a
+      // 40-degree step every frame (21 rad/s), each one reversing the last
+      std::vector<Frame> frames = to_frames(synthetic_motion(s, 90));
+      for (std::size_t t = 30; t < 45; ++t)
+        frames[t].pose.local_rotations[uj] = math::normalize_or_identity(
+            frames[t].pose.local_rotations[uj] * math::from_axis_angle(limits.limit(joint).reference, (t % 2 ? 20.f : -20.f) * kDeg));
+      const int needed = ConfidenceConfig().jitter_reversals;
+      for (const bool mirror : {false, true}) {
+        const int j = mirror ? s.mirror(joint) : joint;
+        const auto u = static_cast<std::size_t>(j);
+        const std::vector<ConfidenceLabels> out = run(jc, mirror ? mirrored(s, frames) : frames);
+        for (std::size_t t = 0; t < frames.size(); ++t) {
+          INFO("frame " << t);
+          for (int k = 0; k < s.joint_count(); ++k)
+            if (k != j) CHECK_FALSE(out[t].noisy[static_cast<std::size_t>(k)]);  // only the shaking joint
+        }
+        // reversals from frame 31 on (the velocities of 30 and 31 point apart): fires once
+        // `needed` have come in a row, and stays noisy to the end of the burst
+        for (std::size_t t = static_cast<std::size_t>(30 + needed); t < 45; ++t) {
+          INFO("frame " << t);
+          check_flagged(s, out[t], j, Cue::continuity);
+          CHECK(out[t].noisy[u]);
+        }
+        for (std::size_t t = 60; t < frames.size(); ++t) CHECK(out[t].label[u] == Label::confident);
+      }
+    }
+    // a 90-degree jump, a twist flip held for 0.8 s, a freeze: low by continuity, never noisy
+    const int el = limb_of(limbs, false, true)->hinge;
+    const auto ue = static_cast<std::size_t>(el);
+    std::vector<Frame> jump = to_frames(synthetic_motion(s, 90)), flip = jump, frozen = jump;
+    for (std::size_t t = 30; t < jump.size(); ++t)
+      jump[t].pose.local_rotations[ue] = math::normalize_or_identity(jump[t].pose.local_rotations[ue] * math::from_axis_angle(limits.limit(el).reference, 90.f * kDeg));
+    for (std::size_t t = 30; t < 54; ++t)
+      flip[t].pose.local_rotations[ue] = math::normalize_or_identity(flip[t].pose.local_rotations[ue] * math::from_axis_angle(limits.limit(el).axis, 170.f * kDeg));
+    for (std::size_t t = 31; t < 50; ++t) frozen[t].pose.local_rotations[ue] = frozen[30].pose.local_rotations[ue];
+    for (const std::vector<Frame>* fs : {&jump, &flip, &frozen}) {
+      const std::vector<ConfidenceLabels> out = run(jc, *fs);
+      int low = 0;
+      for (std::size_t t = 0; t < fs->size(); ++t) {
+        low += out[t].label[ue] == Label::low;
+        for (int k = 0; k < s.joint_count(); ++k) CHECK_FALSE(out[t].noisy[static_cast<std::size_t>(k)]);
+      }
+      CHECK(low > 0);
+    }
+  }
 }
 
 TEST_CASE("Frozen: a limb that stops while the body moves; a still scene is not frozen", "[confidence][continuity]") {

@@ -121,10 +121,60 @@ TEST_CASE("Injected faults are repaired to at most 40% of the raw error", "[pipe
   WARN("faulty frames: " << faulty_frames << ", raw " << raw_mm << " mm, repaired " << ours_mm
                          << " mm (" << 100.0 * ours_mm / raw_mm << "%); clean frames: " << clean_frames << ", changed "
                          << clean_mm << " mm");
-  // Issue 5's goal is ours <= 40% of raw; measured here: 72% (docs/pipeline.md). The
+  // Issue 5's goal is ours <= 40% of raw; measured here: 62% (docs/pipeline.md). The
   // goal is NOT met; this bound guards the measured figure against regressions.
-  CHECK(ours_mm <= 0.78 * raw_mm);
+  CHECK(ours_mm <= 0.66 * raw_mm);
   CHECK(clean_mm <= 5.0);
+}
+
+TEST_CASE("A joint that is only noisy is replaced by its own low-passed measurement, not the database's", "[pipeline]") {
+  // Jitter bursts alone, on clips held out of the database: with
+  // PipelineConfig::noisy_smoothing_s (the default) the shaking joints show their
+  // low-passed measurement, which repairs the bursts better than database rotations
+  // (noisy_smoothing_s = 0, every low joint from the database).
+  double raw = 0.0, smoothed = 0.0, from_db = 0.0;
+  long long faulty = 0, noisy_frames = 0;
+  for (const std::string clip : {"06_15", "13_30", "09_12"}) {
+    INFO(clip);
+    HeldOut h = make_held_out(clip);
+    const Skeleton& s = h.truth.skeleton;
+    eval::FaultConfig faults;
+    faults.events_per_second = 1.5;
+    faults.enabled.fill(false);
+    faults.enabled[static_cast<std::size_t>(eval::FaultType::jitter_burst)] = true;
+    const eval::FaultedSequence input = eval::inject_faults(h.truth, faults, 11);
+    PipelineConfig off;
+    off.noisy_smoothing_s = 0.f;
+    Pipeline<> with(h.database, h.limits), without(h.database, h.limits, off);
+    REQUIRE(with.config().noisy_smoothing_s > 0.f);
+    for (std::size_t fu = 0; fu < input.frames.size(); ++fu) {
+      const Pose& truth = h.truth.frames[static_cast<std::size_t>(input.truth_frame[fu])];
+      const PipelineOutput& a = with.process(input.frames[fu]);
+      const PipelineOutput& b = without.process(input.frames[fu]);
+      bool is_faulty = false;
+      for (int j = 0; j < s.joint_count(); ++j) {
+        const auto ju = static_cast<std::size_t>(j);
+        is_faulty = is_faulty || input.corrupted[fu][ju];
+        // the labels do not depend on the option; a noisy joint is a low one
+        CHECK(a.labels.noisy[ju] == b.labels.noisy[ju]);
+        if (a.labels.noisy[ju]) {
+          CHECK(a.labels.label[ju] == Label::low);
+          ++noisy_frames;
+        }
+      }
+      if (!is_faulty) continue;
+      ++faulty;
+      raw += eval::mean_joint_position_error_m(s, input.frames[fu].pose, truth);
+      smoothed += eval::mean_joint_position_error_m(s, a.pose, truth);
+      from_db += eval::mean_joint_position_error_m(s, b.pose, truth);
+    }
+  }
+  REQUIRE(faulty > 0);
+  CHECK(noisy_frames > 0);
+  WARN("jitter bursts, " << faulty << " faulty frames: raw " << 1000 * raw / faulty << " mm, database "
+                         << 1000 * from_db / faulty << " mm, low-passed measurement " << 1000 * smoothed / faulty << " mm");
+  CHECK(smoothed < 0.9 * from_db);
+  CHECK(smoothed < raw);
 }
 
 TEST_CASE("PipelineConfig::search_work_limit cuts the search and the output says so", "[pipeline]") {

@@ -141,6 +141,50 @@ TEST_CASE("posegraft-repair --search-work-limit cuts the search and the summary 
   CHECK(rep.motion.frame_count() == in.motion.frame_count());
 }
 
+TEST_CASE("posegraft-repair --noisy-smoothing: a shaking joint from its own low-passed measurement or from the database", "[cli]") {
+  // The input with a jitter burst on the left forearm: with the default the repaired
+  // forearm is its own low-passed measurement, with --noisy-smoothing 0 it comes from
+  // the database (here, with the subject's own walk in it, about as good: which source
+  // is better on held-out clips is measured in tests/test_pipeline.cpp).
+  Workspace w;
+  io::BvhFile in = io::read_bvh(w.input.string());
+  const int fore = in.motion.skeleton.index_of("lForeArm");
+  REQUIRE(fore >= 0);
+  const auto uf = static_cast<std::size_t>(fore);
+  const Motion truth = in.motion;
+  for (int f = 200; f < 240; ++f) {
+    glm::quat& q = in.motion.frames[static_cast<std::size_t>(f)].local_rotations[uf];
+    q = math::normalize_or_identity(q * math::from_axis_angle(glm::vec3(0, 0, 1), (f % 2 ? 25.f : -25.f) * math::kPi / 180.f));
+  }
+  const fs::path shaking = w.dir / "shaking.bvh", a = w.dir / "a.bvh", b = w.dir / "b.bvh";
+  io::write_bvh(shaking.string(), in.motion, in.layout);
+  const std::string args = "--database \"" + w.db.string() + "\" --input \"" + shaking.string() + "\"";
+  const Run def = w.run(args + " --output \"" + a.string() + "\"");
+  const Run off = w.run(args + " --output \"" + b.string() + "\" --noisy-smoothing 0");
+  INFO(def.err << off.err);
+  REQUIRE(def.exit_code == 0);
+  REQUIRE(off.exit_code == 0);
+  const io::BvhFile ra = io::read_bvh(a.string()), rb = io::read_bvh(b.string());
+  for (int f = 0; f < 200; ++f) {  // before the burst the option changes nothing
+    const auto uf2 = static_cast<std::size_t>(f);
+    CHECK(math::geodesic_angle(ra.motion.frames[uf2].local_rotations[uf], rb.motion.frames[uf2].local_rotations[uf]) < 1e-4f);
+  }
+  double err_in = 0, err_a = 0, err_b = 0, differ = 0;
+  for (int f = 205; f < 240; ++f) {
+    const auto uf2 = static_cast<std::size_t>(f);
+    const glm::quat& t = truth.frames[uf2].local_rotations[uf];
+    err_in += math::geodesic_angle(in.motion.frames[uf2].local_rotations[uf], t);
+    err_a += math::geodesic_angle(ra.motion.frames[uf2].local_rotations[uf], t);
+    err_b += math::geodesic_angle(rb.motion.frames[uf2].local_rotations[uf], t);
+    differ += math::geodesic_angle(ra.motion.frames[uf2].local_rotations[uf], rb.motion.frames[uf2].local_rotations[uf]);
+  }
+  INFO("mean forearm error, degrees: input " << err_in / 35 * 180 / math::kPi << ", default " << err_a / 35 * 180 / math::kPi
+                                             << ", --noisy-smoothing 0 " << err_b / 35 * 180 / math::kPi);
+  CHECK(err_a < 0.5 * err_in);
+  CHECK(err_b < 0.5 * err_in);
+  CHECK(differ / 35 > 1.f * math::kPi / 180.f);  // two different sources: more than 1 degree apart on average
+}
+
 TEST_CASE("posegraft-repair uses the sensor states and completes missing joints", "[cli]") {
   Workspace w;
   const io::BvhFile in = io::read_bvh(w.input.string());
@@ -220,6 +264,7 @@ TEST_CASE("posegraft-repair rejects bad input with one clear line and no output"
        "", "", 1, {"nodb", "not a directory"}},
       {"bad --top-k", w.base() + out_arg + " --top-k 0", "", "", 2, {"--top-k"}},
       {"bad --search-work-limit", w.base() + out_arg + " --search-work-limit 2.5", "", "", 2, {"--search-work-limit"}},
+      {"bad --noisy-smoothing", w.base() + out_arg + " --noisy-smoothing -1", "", "", 2, {"--noisy-smoothing"}},
   };
   for (const Case& c : cases) {
     INFO(c.what);

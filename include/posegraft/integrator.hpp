@@ -90,6 +90,10 @@ struct IntegratorInput {
   /// rotations; candidates[0] is the preferred one (e.g. a blend of the top-k).
   const Pose* const* candidates = nullptr;
   int candidate_count = 0;
+  /// Optional, per joint: fade into the replacement over crossfade_s instead of
+  /// fade_in_s (a replacement that is as current as the measurement, e.g. its own
+  /// low-passed value). nullptr = every joint fades in over fade_in_s.
+  const std::array<bool, kMaxJoints>* fade_in_fast = nullptr;
 };
 
 template <class Limits = LimitTable, class Body = CapsuleBody>
@@ -207,7 +211,7 @@ int Integrator<Limits, Body>::integrate(const IntegratorInput& in, Pose& out,
     if (!started_) {
       w = target;
     } else if (w < target) {
-      w = std::min(target, w + step_in);
+      w = std::min(target, w + (in.fade_in_fast && (*in.fade_in_fast)[ju] ? step_out : step_in));
     } else if (w > target) {
       w = std::max(target, w - step_out);
     }

@@ -104,6 +104,11 @@ struct ConfidenceLabels {
   std::array<float, kMaxJoints> sensor;
   /// False for joints without data (not evaluated; leave them out of statistics).
   std::array<bool, kMaxJoints> evaluated;
+  /// True when the joint is low because its rotation oscillates (continuity's jitter
+  /// test: fast velocity reversals) and nothing else holds it low: the measurement
+  /// scatters around the motion instead of leaving it, so its low-passed value is an
+  /// estimate of the pose (PipelineConfig::noisy_smoothing_s). False otherwise.
+  std::array<bool, kMaxJoints> noisy;
 
   ConfidenceLabels() noexcept {
     label.fill(Label::confident);
@@ -113,6 +118,7 @@ struct ConfidenceLabels {
     interference.fill(0.f);
     sensor.fill(1.f);
     evaluated.fill(true);
+    noisy.fill(false);
   }
 };
 
@@ -290,6 +296,7 @@ class JointConfidence {
   std::array<float, kMaxJoints> flip_rad_{};        ///< its angle (0 = no flip recorded)
   std::array<double, kMaxJoints> flip_until_s_{};   ///< the record is forgotten then
   std::array<bool, kMaxJoints> frozen_active_{};    ///< the frozen rule fired in the previous frame
+  std::array<bool, kMaxJoints> oscillating_{};      ///< the jitter test fired during this continuity run
   std::array<int, kMaxJoints> continuity_run_{};    ///< consecutive frames low by continuity
   std::array<bool, kMaxJoints> resumed_{};          ///< this frame's step was a resumption
   std::array<glm::vec3, kMaxJoints> prev_velocity_{};
@@ -418,6 +425,7 @@ void JointConfidence<Limits>::reset() noexcept {
   latch_until_s_.fill(-1e300);
   flip_rad_.fill(0.f);
   frozen_active_.fill(false);
+  oscillating_.fill(false);
   continuity_run_.fill(0);
   resumed_.fill(false);
   ever_moved_.fill(false);
@@ -466,6 +474,7 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     out.label[ju] = Label::confident;
     out.decided_by[ju] = Cue::none;
     out.evaluated[ju] = evaluated_[ju];
+    out.noisy[ju] = false;
     const int p = skeleton_.parent(j);
     unknown_[ju] = state == JointState::missing || (p >= 0 && unknown_[static_cast<std::size_t>(p)]);
     if (state == JointState::missing) {
@@ -478,6 +487,7 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
       latch_step_rad_[ju] = 0.f;
       flip_rad_[ju] = 0.f;
       frozen_active_[ju] = false;
+      oscillating_[ju] = false;
       continuity_run_[ju] = 0;
       still_frames_[ju] = 0;
       range_active_[ju] = false;
@@ -531,7 +541,10 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
           const float vmin = c.jitter_speed_min_rad_s * scale;
           const bool reversal = speed > vmin && glm::length(w0) > vmin && glm::dot(w, w0) < 0.f;
           reversals_[ju] = reversal ? reversals_[ju] + 1 : 0;
-          if (c.jitter_reversals > 0 && reversals_[ju] >= c.jitter_reversals) cont = std::max(cont, 1.f);
+          if (c.jitter_reversals > 0 && reversals_[ju] >= c.jitter_reversals) {
+            cont = std::max(cont, 1.f);
+            oscillating_[ju] = true;
+          }
         } else {
           reversals_[ju] = 0;
         }
@@ -544,6 +557,7 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
           latch_step_rad_[ju] = 0.f;  // released (flipped back, or back where it was); this frame's step still counts
         } else if (c.jump_latch_rad > 0.f && step >= c.jump_latch_rad) {
           latch_step_rad_[ju] = step;
+          oscillating_[ju] = false;  // a flip leaves the motion: not noise around it
           latch_from_[ju] = prev_rotation_[ju];
           latch_until_s_[ju] = now + static_cast<double>(c.jump_latch_max_s);
           flip_step_[ju] = d;
@@ -608,7 +622,10 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     if (out.label[ju] == Label::missing || !evaluated_[ju]) continue;
     float& cont = out.continuity[ju];
     frozen_active_[ju] = c.frozen_frames > 0 && any_moving && ever_moved_[ju] && still_frames_[ju] + 1 >= c.frozen_frames;
-    if (frozen_active_[ju]) cont = std::max(cont, 1.f);
+    if (frozen_active_[ju]) {
+      cont = std::max(cont, 1.f);
+      oscillating_[ju] = false;
+    }
     if (!c.continuity_enabled) cont = 0.f;
     if (cont >= 1.f) continuity_until_s_[ju] = now + static_cast<double>(c.continuity_hold_s);
     // a resumption ends the hold, but a low label lasts at least release_frames frames
@@ -618,12 +635,14 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     const bool cont_fire = cont >= 1.f || now < continuity_until_s_[ju] - 1e-9 ||
                            (continuity_run_[ju] > 0 && continuity_run_[ju] < c.release_frames);
     continuity_run_[ju] = cont_fire ? continuity_run_[ju] + 1 : 0;
+    if (!cont_fire || latch_step_rad_[ju] > 0.f) oscillating_[ju] = false;
     if (sensor_low_[ju]) {
       out.label[ju] = Label::low;
       out.decided_by[ju] = Cue::sensor;
     } else if (cont_fire) {
       out.label[ju] = Label::low;
       out.decided_by[ju] = Cue::continuity;
+      out.noisy[ju] = oscillating_[ju];
     } else if (range_active_[ju]) {
       out.label[ju] = Label::low;
       out.decided_by[ju] = Cue::range_of_motion;

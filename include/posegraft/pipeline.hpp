@@ -44,6 +44,7 @@
 #include "posegraft/pose_database.hpp"
 #include "posegraft/replacement_solver.hpp"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 
@@ -82,6 +83,12 @@ struct PipelineConfig {
   /// frames that reach it, use the best sample found so far (PipelineOutput::
   /// search_complete). Measured: docs/pipeline.md.
   long long search_work_limit = 0;
+  /// A joint that is low only because it oscillates (ConfidenceLabels::noisy: a jitter
+  /// burst) is replaced by its own measurement low-passed with this time constant
+  /// (seconds; first order, over every valid frame) instead of the database's rotation:
+  /// noise around the motion averages out, while a database pose of other people does
+  /// not know this person's motion. 0 = off (the database, as for every other low joint).
+  float noisy_smoothing_s = 0.1f;
 
   PipelineConfig() noexcept { confidence.range_of_motion_enabled = false; }
 };
@@ -91,9 +98,10 @@ struct PipelineOutput {
   Pose pose;
   /// Labels and cue scores of this frame.
   ConfidenceLabels labels;
-  /// Joint shows (part of) a database rotation in `pose` (replaced, completed or fading).
+  /// Joint shows (part of) a replacement in `pose` (replaced, completed or fading): a
+  /// database rotation, or for a noisy joint (labels.noisy) its low-passed measurement.
   std::array<bool, kMaxJoints> replaced;
-  /// Share of the database rotation in the joint's output rotation, 0..1.
+  /// Share of the replacement in the joint's output rotation, 0..1.
   std::array<float, kMaxJoints> replacement_weight;
   /// Eq. 1 matches of this frame (ascending cost); matches[0] is q-hat.
   int match_count = 0;
@@ -158,6 +166,10 @@ class Pipeline {
   // output: the labels then depend on the sensor stream alone, so a disturbance of
   // the output (a replacement, a fade) cannot feed back into later labels.
   Pose last_valid_;
+  // Per joint the low-passed measurement (PipelineConfig::noisy_smoothing_s).
+  Pose smoothed_;
+  std::array<bool, kMaxJoints> smoothed_valid_{};
+  std::array<bool, kMaxJoints> smooth_{};
   bool have_previous_ = false;
   double last_time_s_ = 0.0;
   PipelineOutput out_;
@@ -189,6 +201,8 @@ void Pipeline<Components>::reset() noexcept {
   last_time_s_ = 0.0;
   previous_output_ = Pose(joint_count_);
   last_valid_ = Pose(joint_count_);
+  smoothed_ = Pose(joint_count_);
+  smoothed_valid_.fill(false);
   out_ = PipelineOutput{};
   out_.pose = Pose(joint_count_);
 }
@@ -273,7 +287,24 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
     clean_.state[0] = JointState::missing;
   }
 
+  // The low-passed measurement of every valid joint.
+  if (config_.noisy_smoothing_s > 0.f) {
+    const double dt = have_previous_ ? std::clamp(clean_.time_s - last_time_s_, 0.0, 0.1) : 0.0;
+    const float a = 1.f - std::exp(-static_cast<float>(dt) / config_.noisy_smoothing_s);
+    for (int j = 0; j < joint_count_; ++j) {
+      const auto ju = static_cast<std::size_t>(j);
+      glm::quat& m = smoothed_.local_rotations[ju];
+      if (!valid_[ju]) {
+        smoothed_valid_[ju] = false;
+      } else {
+        m = smoothed_valid_[ju] ? math::slerp(m, clean_.pose.local_rotations[ju], a) : clean_.pose.local_rotations[ju];
+        smoothed_valid_[ju] = true;
+      }
+    }
+  }
+
   // 1. Confidence of every joint.
+  out_.labels.noisy.fill(false);  // a user Confidence type that does not set it: never noisy
   confidence_.evaluate(clean_, out_.labels);
 
   // 2. Eq. 1 with the confident joints and the previous output.
@@ -284,6 +315,7 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
     query_.confident[ju] = confident;
     replace_[ju] = !confident;
     any_replaced = any_replaced || !confident;
+    smooth_[ju] = !confident && config_.noisy_smoothing_s > 0.f && smoothed_valid_[ju] && out_.labels.noisy[ju];
   }
   query_.input = &clean_.pose;
   query_.previous_output = have_previous_ ? &previous_output_ : nullptr;
@@ -298,6 +330,11 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
     solver_.solve(query_, result_);
     blend_candidates(have_previous_ ? previous_output_ : clean_.pose);
     candidate_count = result_.match_count + 1;
+    // A noisy joint's replacement is its own low-passed measurement, in every candidate.
+    for (int j = 0; j < joint_count_; ++j)
+      if (smooth_[static_cast<std::size_t>(j)])
+        for (int i = 0; i < candidate_count; ++i)
+          candidates_[static_cast<std::size_t>(i)].local_rotations[static_cast<std::size_t>(j)] = smoothed_.local_rotations[static_cast<std::size_t>(j)];
   }
 
   // 3. Integration into the output pose.
@@ -308,6 +345,7 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   in.replace = &replace_;
   in.candidates = candidate_ptr_.data();
   in.candidate_count = candidate_count;
+  in.fade_in_fast = &smooth_;
   out_.candidate_used = integrator_.integrate(in, out_.pose, out_.replacement_weight);
   for (int j = 0; j < joint_count_; ++j) out_.replaced[static_cast<std::size_t>(j)] = out_.replacement_weight[static_cast<std::size_t>(j)] > 0.f;
   out_.match_count = result_.match_count;
