@@ -30,7 +30,7 @@ const char* const kUsage =
     "                        [--input-format bvh|kinect2-csv]\n"
     "                        [--labels LABELS.csv] [--limits LIMITS.txt] [--top-k K] [--alpha A] [--beta B]\n"
     "                        [--crossfade SECONDS] [--fade-in SECONDS] [--noisy-smoothing SECONDS] [--search-work-limit N]\n"
-    "                        [--no-mirror] [--html PLAYER.html] [--quiet]\n";
+    "                        [--no-undo-leg-swap] [--no-mirror] [--html PLAYER.html] [--quiet]\n";
 
 struct Options {
   std::string database, input, states, output, labels, limits, html;
@@ -43,6 +43,7 @@ struct Options {
   float noisy_smoothing_s = PipelineConfig{}.noisy_smoothing_s;
   long long search_work_limit = 0;  // PipelineConfig::search_work_limit (0 = exact)
   bool mirror = true;
+  bool undo_leg_swap = PipelineConfig{}.undo_leg_swap;
   bool quiet = false;
 };
 
@@ -92,6 +93,7 @@ Options parse_options(int argc, char** argv) {
       o.search_work_limit = static_cast<long long>(n);
     }
     else if (a == "--no-mirror") o.mirror = false;
+    else if (a == "--no-undo-leg-swap") o.undo_leg_swap = false;
     else if (a == "--quiet") o.quiet = true;
     else throw UsageError{"unknown option '" + a + "'"};
   }
@@ -205,6 +207,7 @@ int run(const Options& o) {
   config.integrator.crossfade_s = o.crossfade_s;
   config.integrator.fade_in_s = o.fade_in_s;
   config.noisy_smoothing_s = o.noisy_smoothing_s;
+  config.undo_leg_swap = o.undo_leg_swap;
   config.search_work_limit = o.search_work_limit;
   Pipeline<> pipeline(database, std::move(limits), config);
 

@@ -71,6 +71,7 @@ TEST_CASE("Clean motion passes through almost unchanged", "[pipeline]") {
       frame.time_s = f * h.truth.frame_time_s;
       frame.pose = h.truth.frames[static_cast<std::size_t>(f)];
       const PipelineOutput& out = pipeline.process(frame);
+      CHECK_FALSE(out.legs_exchanged);
       clip_sum += eval::mean_joint_position_error_m(s, out.pose, frame.pose);
     }
     WARN(clip << ": clean frames changed by " << 1000.0 * clip_sum / h.truth.frame_count() << " mm on average");
@@ -121,60 +122,103 @@ TEST_CASE("Injected faults are repaired to at most 40% of the raw error", "[pipe
   WARN("faulty frames: " << faulty_frames << ", raw " << raw_mm << " mm, repaired " << ours_mm
                          << " mm (" << 100.0 * ours_mm / raw_mm << "%); clean frames: " << clean_frames << ", changed "
                          << clean_mm << " mm");
-  // Issue 5's goal is ours <= 40% of raw; measured here: 62% (docs/pipeline.md). The
+  // Issue 5's goal is ours <= 40% of raw; measured here: 56% (docs/pipeline.md). The
   // goal is NOT met; this bound guards the measured figure against regressions.
-  CHECK(ours_mm <= 0.66 * raw_mm);
+  CHECK(ours_mm <= 0.60 * raw_mm);
   CHECK(clean_mm <= 5.0);
 }
 
-TEST_CASE("A joint that is only noisy is replaced by its own low-passed measurement, not the database's", "[pipeline]") {
-  // Jitter bursts alone, on clips held out of the database: with
-  // PipelineConfig::noisy_smoothing_s (the default) the shaking joints show their
-  // low-passed measurement, which repairs the bursts better than database rotations
-  // (noisy_smoothing_s = 0, every low joint from the database).
-  double raw = 0.0, smoothed = 0.0, from_db = 0.0;
-  long long faulty = 0, noisy_frames = 0;
-  for (const std::string clip : {"06_15", "13_30", "09_12"}) {
+namespace {
+
+/// One fault type alone, injected into each of `clips` (held out of the database), run
+/// through the default Pipeline and through one with `other`; mean joint position error
+/// on the faulty frames. `each(faulty, default_out, other_out, frame)` sees every frame.
+struct OneFaultRun {
+  long long faulty = 0;
+  double raw_mm = 0.0, default_mm = 0.0, other_mm = 0.0;
+};
+template <class Each>
+OneFaultRun run_one_fault(eval::FaultType type, std::uint64_t seed, std::initializer_list<const char*> clips,
+                          const PipelineConfig& other, Each each) {
+  OneFaultRun r;
+  for (const std::string clip : clips) {
     INFO(clip);
     HeldOut h = make_held_out(clip);
     const Skeleton& s = h.truth.skeleton;
     eval::FaultConfig faults;
     faults.events_per_second = 1.5;
     faults.enabled.fill(false);
-    faults.enabled[static_cast<std::size_t>(eval::FaultType::jitter_burst)] = true;
-    const eval::FaultedSequence input = eval::inject_faults(h.truth, faults, 11);
-    PipelineConfig off;
-    off.noisy_smoothing_s = 0.f;
-    Pipeline<> with(h.database, h.limits), without(h.database, h.limits, off);
-    REQUIRE(with.config().noisy_smoothing_s > 0.f);
+    faults.enabled[static_cast<std::size_t>(type)] = true;
+    const eval::FaultedSequence input = eval::inject_faults(h.truth, faults, seed);
+    Pipeline<> a(h.database, h.limits), b(h.database, h.limits, other);
     for (std::size_t fu = 0; fu < input.frames.size(); ++fu) {
       const Pose& truth = h.truth.frames[static_cast<std::size_t>(input.truth_frame[fu])];
-      const PipelineOutput& a = with.process(input.frames[fu]);
-      const PipelineOutput& b = without.process(input.frames[fu]);
+      const PipelineOutput& oa = a.process(input.frames[fu]);
+      const PipelineOutput& ob = b.process(input.frames[fu]);
       bool is_faulty = false;
-      for (int j = 0; j < s.joint_count(); ++j) {
-        const auto ju = static_cast<std::size_t>(j);
-        is_faulty = is_faulty || input.corrupted[fu][ju];
-        // the labels do not depend on the option; a noisy joint is a low one
-        CHECK(a.labels.noisy[ju] == b.labels.noisy[ju]);
-        if (a.labels.noisy[ju]) {
-          CHECK(a.labels.label[ju] == Label::low);
-          ++noisy_frames;
-        }
-      }
+      for (int j = 0; j < s.joint_count(); ++j) is_faulty = is_faulty || input.corrupted[fu][static_cast<std::size_t>(j)];
+      each(is_faulty, oa, ob, input.frames[fu]);
       if (!is_faulty) continue;
-      ++faulty;
-      raw += eval::mean_joint_position_error_m(s, input.frames[fu].pose, truth);
-      smoothed += eval::mean_joint_position_error_m(s, a.pose, truth);
-      from_db += eval::mean_joint_position_error_m(s, b.pose, truth);
+      ++r.faulty;
+      r.raw_mm += 1000 * eval::mean_joint_position_error_m(s, input.frames[fu].pose, truth);
+      r.default_mm += 1000 * eval::mean_joint_position_error_m(s, oa.pose, truth);
+      r.other_mm += 1000 * eval::mean_joint_position_error_m(s, ob.pose, truth);
     }
   }
-  REQUIRE(faulty > 0);
-  CHECK(noisy_frames > 0);
-  WARN("jitter bursts, " << faulty << " faulty frames: raw " << 1000 * raw / faulty << " mm, database "
-                         << 1000 * from_db / faulty << " mm, low-passed measurement " << 1000 * smoothed / faulty << " mm");
-  CHECK(smoothed < 0.9 * from_db);
-  CHECK(smoothed < raw);
+  REQUIRE(r.faulty > 0);
+  r.raw_mm /= r.faulty;
+  r.default_mm /= r.faulty;
+  r.other_mm /= r.faulty;
+  return r;
+}
+
+}  // namespace
+
+TEST_CASE("A joint that is only noisy is replaced by its own low-passed measurement, not the database's", "[pipeline]") {
+  // Jitter bursts alone: with PipelineConfig::noisy_smoothing_s (the default) the shaking
+  // joints show their low-passed measurement, which repairs the bursts better than
+  // database rotations (noisy_smoothing_s = 0, every low joint from the database).
+  REQUIRE(PipelineConfig().noisy_smoothing_s > 0.f);
+  PipelineConfig off;
+  off.noisy_smoothing_s = 0.f;
+  long long noisy = 0;
+  const OneFaultRun r = run_one_fault(eval::FaultType::jitter_burst, 11, {"06_15", "13_30", "09_12"}, off,
+                                      [&](bool, const PipelineOutput& a, const PipelineOutput& b, const Frame& f) {
+                                        for (int j = 0; j < f.pose.joint_count; ++j) {
+                                          const auto ju = static_cast<std::size_t>(j);
+                                          // the labels do not depend on the option; a noisy joint is a low one
+                                          CHECK(a.labels.noisy[ju] == b.labels.noisy[ju]);
+                                          if (!a.labels.noisy[ju]) continue;
+                                          CHECK(a.labels.label[ju] == Label::low);
+                                          ++noisy;
+                                        }
+                                      });
+  WARN("jitter bursts, " << r.faulty << " faulty frames: raw " << r.raw_mm << " mm, database " << r.other_mm
+                         << " mm, low-passed measurement " << r.default_mm << " mm");
+  CHECK(noisy > 0);
+  CHECK(r.default_mm < 0.9 * r.other_mm);
+  CHECK(r.default_mm < r.raw_mm);
+}
+
+TEST_CASE("Swapped legs are exchanged back instead of replaced from the database", "[pipeline]") {
+  // Leg swaps alone: with PipelineConfig::undo_leg_swap (the default) the measured legs
+  // with their labels exchanged back repair the swap better than database legs; clean
+  // frames are never exchanged.
+  REQUIRE(PipelineConfig().undo_leg_swap);
+  PipelineConfig off;
+  off.undo_leg_swap = false;
+  long long exchanged_faulty = 0, exchanged_clean = 0;
+  const OneFaultRun r = run_one_fault(eval::FaultType::left_right_swap, 5, {"07_12", "13_30", "09_12"}, off,
+                                      [&](bool faulty, const PipelineOutput& a, const PipelineOutput& b, const Frame&) {
+                                        CHECK_FALSE(b.legs_exchanged);
+                                        (faulty ? exchanged_faulty : exchanged_clean) += a.legs_exchanged;
+                                      });
+  WARN("leg swaps, " << r.faulty << " faulty frames (" << exchanged_faulty << " exchanged back, " << exchanged_clean
+                     << " clean frames exchanged): raw " << r.raw_mm << " mm, database " << r.other_mm << " mm, exchanged back "
+                     << r.default_mm << " mm");
+  CHECK(exchanged_faulty > r.faulty / 2);
+  CHECK(exchanged_clean == 0);
+  CHECK(r.default_mm < 0.5 * r.other_mm);
 }
 
 TEST_CASE("PipelineConfig::search_work_limit cuts the search and the output says so", "[pipeline]") {

@@ -1,6 +1,8 @@
 // posegraft-repair: the relied-upon command-line contract (docs/pipeline.md).
 #include <posegraft/posegraft.hpp>
+#include <posegraft/eval/metrics.hpp>
 #include <posegraft/io/states_csv.hpp>
+#include <posegraft/limbs.hpp>
 
 #include "test_support.hpp"
 
@@ -183,6 +185,36 @@ TEST_CASE("posegraft-repair --noisy-smoothing: a shaking joint from its own low-
   CHECK(err_a < 0.5 * err_in);
   CHECK(err_b < 0.5 * err_in);
   CHECK(differ / 35 > 1.f * math::kPi / 180.f);  // two different sources: more than 1 degree apart on average
+}
+
+TEST_CASE("posegraft-repair --no-undo-leg-swap: swapped legs exchanged back by default, from the database with it", "[cli]") {
+  Workspace w;
+  io::BvhFile in = io::read_bvh(w.input.string());
+  const Skeleton& s = in.motion.skeleton;
+  const Motion truth = in.motion;
+  const LegPair legs = find_legs(s);
+  REQUIRE_FALSE(legs.empty());
+  for (int f = 200; f < 260; ++f) exchange_legs(s, legs, in.motion.frames[static_cast<std::size_t>(f)]);
+  const fs::path swapped = w.dir / "swapped.bvh", a = w.dir / "a.bvh", b = w.dir / "b.bvh";
+  io::write_bvh(swapped.string(), in.motion, in.layout);
+  const std::string args = "--database \"" + w.db.string() + "\" --input \"" + swapped.string() + "\"";
+  const Run def = w.run(args + " --output \"" + a.string() + "\"");
+  const Run off = w.run(args + " --output \"" + b.string() + "\" --no-undo-leg-swap");
+  INFO(def.err << off.err);
+  REQUIRE(def.exit_code == 0);
+  REQUIRE(off.exit_code == 0);
+  const io::BvhFile ra = io::read_bvh(a.string()), rb = io::read_bvh(b.string());
+  double err_in = 0, err_a = 0, err_b = 0;
+  for (int f = 205; f < 260; ++f) {
+    const auto fu = static_cast<std::size_t>(f);
+    err_in += eval::mean_joint_position_error_m(s, in.motion.frames[fu], truth.frames[fu]);
+    err_a += eval::mean_joint_position_error_m(s, ra.motion.frames[fu], truth.frames[fu]);
+    err_b += eval::mean_joint_position_error_m(s, rb.motion.frames[fu], truth.frames[fu]);
+  }
+  INFO("mean joint error, mm: input " << 1000 * err_in / 55 << ", default " << 1000 * err_a / 55 << ", --no-undo-leg-swap "
+                                      << 1000 * err_b / 55);
+  CHECK(err_a < 0.5 * err_b);
+  CHECK(err_a < 0.3 * err_in);
 }
 
 TEST_CASE("posegraft-repair uses the sensor states and completes missing joints", "[cli]") {

@@ -272,14 +272,6 @@ inline bool pair_allowed(SegmentClass a, SegmentClass b, bool same_side, bool te
 
 }  // namespace detail_body
 
-namespace detail_body {
-/// Rest-pose global position of a joint (sum of offsets): its sign in x tells the side.
-inline glm::vec3 rest_position(const Skeleton& s, int j) {
-  glm::vec3 p(0.f);
-  for (int k = j; k >= 0; k = s.parent(k)) p += s.offset(k);
-  return p;
-}
-}  // namespace detail_body
 
 inline CapsuleBody::CapsuleBody(const Skeleton& s, const CapsuleBodyOptions& options) {
   using detail_body::Role;
@@ -320,8 +312,8 @@ inline CapsuleBody::CapsuleBody(const Skeleton& s, const CapsuleBodyOptions& opt
     int ns = 0, nh = 0;
     for (int j = 0; j < n; ++j) {
       const Role r = role[static_cast<std::size_t>(j)];
-      if (r == Role::shoulder) { shoulder_y += detail_body::rest_position(s, j).y; ++ns; }
-      if (r == Role::hip) { hip_y += detail_body::rest_position(s, j).y; ++nh; }
+      if (r == Role::shoulder) { shoulder_y += s.rest_position(j).y; ++ns; }
+      if (r == Role::hip) { hip_y += s.rest_position(j).y; ++nh; }
     }
     if (ns > 0 && nh > 0) trunk_length = shoulder_y / static_cast<float>(ns) - hip_y / static_cast<float>(nh);
     if (!(trunk_length > 0.05f)) {
@@ -383,11 +375,11 @@ inline CapsuleBody::CapsuleBody(const Skeleton& s, const CapsuleBodyOptions& opt
   }
   for (int i = 0; i < capsule_count(); ++i)
     if (capsules_[static_cast<std::size_t>(i)].cls == SegmentClass::thigh) {
-      const float x = detail_body::rest_position(s, capsules_[static_cast<std::size_t>(i)].owner).x;
+      const float x = s.rest_position(capsules_[static_cast<std::size_t>(i)].owner).x;
       (x > 0.f ? thigh_left_ : thigh_right_) = i;
     }
   // pairs
-  auto bone_side = [](const Skeleton& sk, int j) { return glm::vec3(detail_body::rest_position(sk, j).x, 0.f, 0.f); };
+  auto bone_side = [](const Skeleton& sk, int j) { return glm::vec3(sk.rest_position(j).x, 0.f, 0.f); };
   auto shares_joint = [&](const Capsule& a, const Capsule& b) {
     return a.from == b.from || a.from == b.to || a.to == b.from || a.to == b.to;
   };

@@ -9,12 +9,16 @@
 // process(frame):
 //   1. JointConfidence labels every joint confident / low / missing (the four cues
 //      and the sensor's own state; joint_confidence.hpp).
-//   2. ReplacementSolver runs Eq. 1 over the PoseDatabase with the confident joints
-//      and the previous OUTPUT pose as r_{t-1}, and returns the top-k matches.
-//   3. The replacement for every non-confident joint is the cost-weighted blend of
-//      the top-k matches (Eq. 2 per match, averaged); the single matches follow as
+//   2. Joints with an estimate from their own measurement: a noisy joint (a jitter
+//      burst) its low-passed value; swapped legs the legs with their labels exchanged
+//      back (limbs.hpp), when that uncrosses them and is closer to the previous output.
+//   3. ReplacementSolver runs Eq. 1 over the PoseDatabase with the confident joints
+//      (and the estimates of step 2) and the previous OUTPUT pose as r_{t-1}, and
+//      returns the top-k matches; skipped when step 2 covered every low joint.
+//   4. The replacement for every other non-confident joint is the cost-weighted blend
+//      of the top-k matches (Eq. 2 per match, averaged); the single matches follow as
 //      fallbacks for the Integrator's self-penetration check.
-//   4. The Integrator cross-fades, smooths, clamps into the LimitTable and keeps
+//   5. The Integrator cross-fades, smooths, clamps into the LimitTable and keeps
 //      every confident joint exactly as measured (integrator.hpp).
 //
 // Components: the stage types come from a Components struct, so any of them can be
@@ -39,6 +43,7 @@
 #include "posegraft/detail/math.hpp"
 #include "posegraft/integrator.hpp"
 #include "posegraft/joint_confidence.hpp"
+#include "posegraft/limbs.hpp"
 #include "posegraft/limit_table.hpp"
 #include "posegraft/pose.hpp"
 #include "posegraft/pose_database.hpp"
@@ -89,6 +94,13 @@ struct PipelineConfig {
   /// noise around the motion averages out, while a database pose of other people does
   /// not know this person's motion. 0 = off (the database, as for every other low joint).
   float noisy_smoothing_s = 0.1f;
+  /// When both thighs are low, also try the legs with their labels exchanged
+  /// (exchange_legs: what a tracker that swapped the legs did, undone). The exchanged
+  /// legs are taken -- as the legs' replacement, fading in over crossfade_s -- when they
+  /// cross less than the measured ones (CapsuleBody::legs_crossed_rad) and lie closer
+  /// to the previous output (sum of the legs' joint angles); else the legs come from
+  /// the database as usual. PipelineOutput::legs_exchanged says when.
+  bool undo_leg_swap = true;
 
   PipelineConfig() noexcept { confidence.range_of_motion_enabled = false; }
 };
@@ -110,6 +122,9 @@ struct PipelineOutput {
   int candidate_used = -1;
   /// false when PipelineConfig::search_work_limit stopped this frame's search early.
   bool search_complete = true;
+  /// true when this frame's legs are the measured legs with their labels exchanged back
+  /// (PipelineConfig::undo_leg_swap).
+  bool legs_exchanged = false;
 };
 
 template <class Components = DefaultComponents>
@@ -144,6 +159,7 @@ class Pipeline {
  private:
   void compose_match(int sample, const Pose& facing, Pose& out) const noexcept;
   void blend_candidates(const Pose& facing) noexcept;
+  bool try_leg_exchange() noexcept;
 
   const Database* database_;
   PipelineConfig config_;
@@ -161,6 +177,7 @@ class Pipeline {
   std::array<Pose, kMaxTopK + 1> candidates_;
   std::array<const Pose*, kMaxTopK + 1> candidate_ptr_{};
   Pose previous_output_;
+  Pose query_input_;  // p for Eq. 1: the measurement, own estimates in place
   // Per joint the last valid measured rotation (identity before the first): what the
   // confidence stage sees for a joint without a usable value. Deliberately not the
   // output: the labels then depend on the sensor stream alone, so a disturbance of
@@ -169,7 +186,14 @@ class Pipeline {
   // Per joint the low-passed measurement (PipelineConfig::noisy_smoothing_s).
   Pose smoothed_;
   std::array<bool, kMaxJoints> smoothed_valid_{};
-  std::array<bool, kMaxJoints> smooth_{};
+  // Joints whose replacement is an estimate from their own measurement (own_estimate_):
+  // the low-passed value of a noisy joint, or the legs with their labels exchanged back.
+  std::array<bool, kMaxJoints> own_{};
+  Pose own_estimate_;
+  // PipelineConfig::undo_leg_swap: the legs (setup) and the exchanged pose with its FK.
+  LegPair legs_;
+  Pose exchanged_;
+  GlobalPose fk_measured_, fk_exchanged_;
   bool have_previous_ = false;
   double last_time_s_ = 0.0;
   PipelineOutput out_;
@@ -189,6 +213,7 @@ Pipeline<Components>::Pipeline(const Database& database, Limits limits, Pipeline
   if (config_.top_k < 1) config_.top_k = 1;
   if (config_.top_k > kMaxTopK) config_.top_k = kMaxTopK;
   integrator_ = IntegratorType(database.skeleton(), &confidence_.limits(), &confidence_.body(), config_.integrator);
+  legs_ = find_legs(database.skeleton());
   reset();
 }
 
@@ -203,6 +228,8 @@ void Pipeline<Components>::reset() noexcept {
   last_valid_ = Pose(joint_count_);
   smoothed_ = Pose(joint_count_);
   smoothed_valid_.fill(false);
+  own_estimate_ = Pose(joint_count_);
+  exchanged_ = Pose(joint_count_);
   out_ = PipelineOutput{};
   out_.pose = Pose(joint_count_);
 }
@@ -252,6 +279,31 @@ void Pipeline<Components>::blend_candidates(const Pose& facing) noexcept {
     }
   }
   for (int i = 0; i <= k; ++i) candidate_ptr_[static_cast<std::size_t>(i)] = &candidates_[static_cast<std::size_t>(i)];
+}
+
+template <class Components>
+bool Pipeline<Components>::try_leg_exchange() noexcept {
+  // Both thighs low, every leg joint measured, and a previous output to compare with.
+  if (!config_.undo_leg_swap || legs_.empty() || !have_previous_) return false;
+  for (const std::vector<int>* side : {&legs_.a, &legs_.b}) {
+    if (out_.labels.label[static_cast<std::size_t>(side->front())] != Label::low) return false;
+    for (int j : *side)
+      if (!valid_[static_cast<std::size_t>(j)]) return false;
+  }
+  const Skeleton& s = database_->skeleton();
+  exchanged_ = clean_.pose;
+  exchange_legs(s, legs_, exchanged_);
+  forward_kinematics(s, clean_.pose, fk_measured_);
+  forward_kinematics(s, exchanged_, fk_exchanged_);
+  if (!(confidence_.body().legs_crossed_rad(fk_exchanged_) < confidence_.body().legs_crossed_rad(fk_measured_))) return false;
+  float measured = 0.f, exchanged = 0.f;
+  for (const std::vector<int>* side : {&legs_.a, &legs_.b})
+    for (int j : *side) {
+      const auto ju = static_cast<std::size_t>(j);
+      measured += math::geodesic_angle(clean_.pose.local_rotations[ju], previous_output_.local_rotations[ju]);
+      exchanged += math::geodesic_angle(exchanged_.local_rotations[ju], previous_output_.local_rotations[ju]);
+    }
+  return exchanged < measured;
 }
 
 template <class Components>
@@ -307,17 +359,42 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   out_.labels.noisy.fill(false);  // a user Confidence type that does not set it: never noisy
   confidence_.evaluate(clean_, out_.labels);
 
-  // 2. Eq. 1 with the confident joints and the previous output.
-  bool any_replaced = false;
+  // Estimates from the joints' own measurements: noisy joints low-passed, swapped legs exchanged back.
+  own_.fill(false);
+  for (int j = 0; j < joint_count_; ++j) {
+    const auto ju = static_cast<std::size_t>(j);
+    if (config_.noisy_smoothing_s > 0.f && smoothed_valid_[ju] && out_.labels.noisy[ju]) {
+      own_[ju] = true;
+      own_estimate_.local_rotations[ju] = smoothed_.local_rotations[ju];
+    }
+  }
+  out_.legs_exchanged = try_leg_exchange();
+  if (out_.legs_exchanged)
+    for (const std::vector<int>* side : {&legs_.a, &legs_.b})
+      for (int j : *side) {
+        own_[static_cast<std::size_t>(j)] = true;
+        own_estimate_.local_rotations[static_cast<std::size_t>(j)] = exchanged_.local_rotations[static_cast<std::size_t>(j)];
+      }
+
+  // 2. Eq. 1 with the confident joints and the previous output. A joint with an estimate
+  // of its own is replaced by that estimate, and Eq. 1 takes the estimate as a measured
+  // joint: the database is searched only for the joints left without one.
+  bool any_replaced = false, any_own = false, needs_database = false;
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     const bool confident = valid_[ju] && out_.labels.label[ju] == Label::confident;
-    query_.confident[ju] = confident;
+    if (confident) own_[ju] = false;
+    query_.confident[ju] = confident || own_[ju];
     replace_[ju] = !confident;
     any_replaced = any_replaced || !confident;
-    smooth_[ju] = !confident && config_.noisy_smoothing_s > 0.f && smoothed_valid_[ju] && out_.labels.noisy[ju];
+    any_own = any_own || own_[ju];
+    needs_database = needs_database || (!confident && !own_[ju]);
   }
-  query_.input = &clean_.pose;
+  query_input_ = clean_.pose;
+  if (any_own)
+    for (int j = 0; j < joint_count_; ++j)
+      if (own_[static_cast<std::size_t>(j)]) query_input_.local_rotations[static_cast<std::size_t>(j)] = own_estimate_.local_rotations[static_cast<std::size_t>(j)];
+  query_.input = &query_input_;
   query_.previous_output = have_previous_ ? &previous_output_ : nullptr;
   query_.weights = &config_.weights;
   query_.top_k = config_.top_k;
@@ -326,15 +403,19 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   int candidate_count = 0;
   result_.match_count = 0;
   result_.complete = true;
-  if (any_replaced && database_->sample_count() > 0) {
+  if (needs_database && database_->sample_count() > 0) {
     solver_.solve(query_, result_);
     blend_candidates(have_previous_ ? previous_output_ : clean_.pose);
     candidate_count = result_.match_count + 1;
-    // A noisy joint's replacement is its own low-passed measurement, in every candidate.
     for (int j = 0; j < joint_count_; ++j)
-      if (smooth_[static_cast<std::size_t>(j)])
+      if (own_[static_cast<std::size_t>(j)])
         for (int i = 0; i < candidate_count; ++i)
-          candidates_[static_cast<std::size_t>(i)].local_rotations[static_cast<std::size_t>(j)] = smoothed_.local_rotations[static_cast<std::size_t>(j)];
+          candidates_[static_cast<std::size_t>(i)].local_rotations[static_cast<std::size_t>(j)] = own_estimate_.local_rotations[static_cast<std::size_t>(j)];
+  } else if (any_own) {
+    // Every replaced joint has its own estimate: one candidate, no search.
+    candidates_[0] = query_input_;
+    candidate_ptr_[0] = &candidates_[0];
+    candidate_count = 1;
   }
 
   // 3. Integration into the output pose.
@@ -345,7 +426,7 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   in.replace = &replace_;
   in.candidates = candidate_ptr_.data();
   in.candidate_count = candidate_count;
-  in.fade_in_fast = &smooth_;
+  in.fade_in_fast = &own_;
   out_.candidate_used = integrator_.integrate(in, out_.pose, out_.replacement_weight);
   for (int j = 0; j < joint_count_; ++j) out_.replaced[static_cast<std::size_t>(j)] = out_.replacement_weight[static_cast<std::size_t>(j)] > 0.f;
   out_.match_count = result_.match_count;

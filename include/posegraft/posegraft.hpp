@@ -29,6 +29,7 @@
 #include "posegraft/limit_table.hpp"
 #include "posegraft/body_model.hpp"
 #include "posegraft/joint_confidence.hpp"
+#include "posegraft/limbs.hpp"
 
 // Stage 2: replacement (Eq. 1, Eq. 2)
 #include "posegraft/retarget.hpp"

@@ -71,6 +71,9 @@ class Skeleton {
 
   /// Length of the bone from parent(j) to j at rest, metres (0 for the root).
   float bone_length(int j) const noexcept;
+  /// Position of joint j in the rest pose (the sum of the offsets from the root), metres;
+  /// its sign in x tells the side.
+  glm::vec3 rest_position(int j) const noexcept;
 
  private:
   std::string name_;
@@ -142,6 +145,12 @@ inline int Skeleton::index_of(const std::string& name) const {
 
 inline float Skeleton::bone_length(int j) const noexcept {
   return j <= 0 ? 0.f : glm::length(joints_[static_cast<std::size_t>(j)].offset_m);
+}
+
+inline glm::vec3 Skeleton::rest_position(int j) const noexcept {
+  glm::vec3 p(0.f);
+  for (int k = j; k >= 0; k = parent(k)) p += offset(k);
+  return p;
 }
 
 }  // namespace posegraft

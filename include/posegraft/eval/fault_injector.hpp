@@ -51,6 +51,7 @@
 #include "posegraft/detail/math.hpp"
 #include "posegraft/error.hpp"
 #include "posegraft/joint_confidence.hpp"
+#include "posegraft/limbs.hpp"
 #include "posegraft/limit_table.hpp"
 #include "posegraft/motion.hpp"
 #include "posegraft/pose.hpp"
@@ -135,26 +136,11 @@ struct FaultedSequence {
 /// skeleton has no limbs (no mirror pairs) or the motion is empty.
 FaultedSequence inject_faults(const Motion& truth, const FaultConfig& config, std::uint64_t seed);
 
-/// One limb of a skeleton: its chain from the limb root down, and the joints the faults
-/// act on (those with a range-of-motion role: shoulder, elbow, wrist / hip, knee, ankle).
-struct Limb {
-  bool leg = false;
-  bool left = false;
-  std::vector<int> chain;    ///< joints with a role, proximal first (e.g. shoulder, elbow, wrist)
-  int hinge = -1;            ///< elbow / knee (a hinge in the default limits), -1 if none
-  int mirror_limb = -1;      ///< index of the other side's limb
-};
-
-/// Limbs found from the structure (see the header comment).
-std::vector<Limb> find_limbs(const Skeleton& skeleton);
-
-/// Re-orients the bones of `pose` so that the joints listed get the given global
-/// positions (processed parent before child; each bone turned by the shortest rotation
-/// onto its target, so its twist is kept). targets[j] is used where has_target[j].
-/// `end_targets` likewise for end sites. Lengths cannot change: a bone points at its target.
-void point_bones_at(const Skeleton& skeleton, Pose& pose, const std::array<glm::vec3, kMaxJoints>& targets,
-                    const std::array<bool, kMaxJoints>& has_target, const std::array<glm::vec3, kMaxJoints>& end_targets,
-                    const std::array<bool, kMaxJoints>& has_end_target);
+/// Limb, find_limbs and point_bones_at live in posegraft/limbs.hpp (the pipeline uses
+/// them too); these names keep the injector's spelling.
+using posegraft::Limb;
+using posegraft::find_limbs;
+using posegraft::point_bones_at;
 
 // ---------------------------------------------------------------------------
 // Implementation
@@ -196,87 +182,8 @@ inline bool is_descendant(const Skeleton& s, int j, int ancestor) {
   return false;
 }
 
-inline glm::vec3 rest_position(const Skeleton& s, int j) {
-  glm::vec3 p(0.f);
-  for (int k = j; k >= 0; k = s.parent(k)) p += s.offset(k);
-  return p;
-}
 
 }  // namespace detail_faults
-
-inline std::vector<Limb> find_limbs(const Skeleton& s) {
-  const LimitTable roles = LimitTable::defaults_for(s);
-  std::vector<Limb> limbs;
-  std::vector<int> limb_of_root;
-  for (int j = 1; j < s.joint_count(); ++j) {
-    // a limb root: a non-midline joint whose parent is on the midline
-    if (s.mirror(j) == j || s.mirror(s.parent(j)) != s.parent(j)) continue;
-    Limb limb;
-    limb.left = detail_faults::rest_position(s, j).x > 0.f;
-    // walk down the chain: at each joint take the child with the longest subtree
-    int k = j;
-    while (k >= 0) {
-      if (roles.limit(k).kind != LimitKind::free) limb.chain.push_back(k);
-      if (roles.limit(k).kind == LimitKind::hinge && limb.hinge < 0) limb.hinge = k;
-      int next = -1;
-      float best = -1.f;
-      for (int c : s.children(k)) {
-        if (is_dataless_joint_name(s.joint_name(c))) continue;
-        const float len = s.bone_length(c);
-        if (len > best) {
-          best = len;
-          next = c;
-        }
-      }
-      k = next;
-    }
-    if (limb.chain.empty()) continue;
-    const glm::vec3 a = detail_faults::rest_position(s, limb.chain.front());
-    const int last = limb.chain.back();
-    const glm::vec3 b = detail_faults::rest_position(s, last) + (s.children(last).empty() ? s.joint(last).end_site_m : glm::vec3(0.f));
-    limb.leg = (b.y - a.y) < -0.5f * glm::length(b - a) || (a.y < 0.6f * detail_faults::rest_position(s, 0).y + 1e-3f && b.y < a.y);
-    limbs.push_back(limb);
-    limb_of_root.push_back(j);
-  }
-  for (std::size_t i = 0; i < limbs.size(); ++i)
-    for (std::size_t k = 0; k < limbs.size(); ++k)
-      if (i != k && s.mirror(limbs[i].chain.front()) == limbs[k].chain.front()) limbs[i].mirror_limb = static_cast<int>(k);
-  return limbs;
-}
-
-inline void point_bones_at(const Skeleton& s, Pose& pose, const std::array<glm::vec3, kMaxJoints>& targets,
-                           const std::array<bool, kMaxJoints>& has_target, const std::array<glm::vec3, kMaxJoints>& end_targets,
-                           const std::array<bool, kMaxJoints>& has_end_target) {
-  GlobalPose g;
-  forward_kinematics(s, pose, g);
-  const int n = s.joint_count();
-  for (int j = 0; j < n; ++j) {
-    const auto ju = static_cast<std::size_t>(j);
-    // the bone j orients: to its child with a target (the longest such), or its end site
-    int child = -1;
-    for (int c : s.children(j))
-      if (has_target[static_cast<std::size_t>(c)] && (child < 0 || s.bone_length(c) > s.bone_length(child))) child = c;
-    glm::vec3 from_dir, to_dir;
-    bool act = false;
-    if (child >= 0) {
-      from_dir = g.positions_m[static_cast<std::size_t>(child)] - g.positions_m[ju];
-      to_dir = targets[static_cast<std::size_t>(child)] - g.positions_m[ju];
-      act = true;
-    } else if (has_end_target[ju] && s.joint(j).has_end_site) {
-      from_dir = g.end_positions_m[ju] - g.positions_m[ju];
-      to_dir = end_targets[ju] - g.positions_m[ju];
-      act = true;
-    }
-    if (act && glm::length(from_dir) > 1e-6f && glm::length(to_dir) > 1e-6f) {
-      const glm::quat turn = math::rotation_between(glm::normalize(from_dir), glm::normalize(to_dir));
-      const glm::quat global_new = math::normalize_or_identity(turn * g.rotations[ju]);
-      const int p = s.parent(j);
-      const glm::quat parent_global = p >= 0 ? g.rotations[static_cast<std::size_t>(p)] : math::identity();
-      pose.local_rotations[ju] = math::normalize_or_identity(glm::conjugate(parent_global) * global_new);
-      forward_kinematics(s, pose, g);  // setup-time code: clarity over speed
-    }
-  }
-}
 
 inline FaultedSequence inject_faults(const Motion& truth, const FaultConfig& cfg, std::uint64_t seed) {
   using detail_faults::Rng;
@@ -442,30 +349,9 @@ inline FaultedSequence inject_faults(const Motion& truth, const FaultConfig& cfg
         if (A.mirror_limb < 0) { applied = false; break; }
         const Limb& B = limbs[static_cast<std::size_t>(A.mirror_limb)];
         const std::vector<int> ta = subtree(A.chain.front()), tb = subtree(B.chain.front());
+        const LegPair pair{ta, tb};
         for (int f = first; f < first + count; ++f) {
-          const auto fu = static_cast<std::size_t>(f);
-          GlobalPose g;
-          forward_kinematics(s, poses[fu], g);
-          std::array<glm::vec3, kMaxJoints> tg{};
-          std::array<bool, kMaxJoints> has{};
-          std::array<glm::vec3, kMaxJoints> et{};
-          std::array<bool, kMaxJoints> hase{};
-          auto swap_side = [&](const std::vector<int>& side) {
-            for (int j : side) {
-              if (j == side.front() || is_dataless_joint_name(s.joint_name(j))) continue;  // the hip joint stays in the pelvis
-              const auto ju = static_cast<std::size_t>(j), mu = static_cast<std::size_t>(s.mirror(j));
-              tg[ju] = g.positions_m[mu];
-              has[ju] = true;
-            }
-            for (int j : side)
-              if (s.joint(j).has_end_site && s.joint(s.mirror(j)).has_end_site) {
-                et[static_cast<std::size_t>(j)] = g.end_positions_m[static_cast<std::size_t>(s.mirror(j))];
-                hase[static_cast<std::size_t>(j)] = true;
-              }
-          };
-          swap_side(ta);
-          swap_side(tb);
-          point_bones_at(s, poses[fu], tg, has, et, hase);
+          exchange_legs(s, pair, poses[static_cast<std::size_t>(f)]);
           for (int j : ta) touch(f, j);
           for (int j : tb) touch(f, j);
         }
