@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <utility>
 
 #include <sys/wait.h>
 
@@ -66,6 +67,19 @@ struct Workspace {
   void write(const fs::path& p, const std::string& text) const {
     std::ofstream o(p, std::ios::binary);
     o << text;
+  }
+  /// `edited` (the input with a fault put in) repaired with the default options and
+  /// with `option`; both must succeed. Returns the two repaired motions.
+  std::pair<Motion, Motion> repair_with_and_without(const io::BvhFile& edited, const std::string& option) const {
+    const fs::path in = dir / "edited.bvh", a = dir / "a.bvh", b = dir / "b.bvh";
+    io::write_bvh(in.string(), edited.motion, edited.layout);
+    const std::string args = "--database \"" + db.string() + "\" --input \"" + in.string() + "\"";
+    const Run def = run(args + " --output \"" + a.string() + "\"");
+    const Run other = run(args + " --output \"" + b.string() + "\" " + option);
+    INFO(def.err << other.err);
+    REQUIRE(def.exit_code == 0);
+    REQUIRE(other.exit_code == 0);
+    return {io::read_bvh(a.string()).motion, io::read_bvh(b.string()).motion};
   }
 };
 
@@ -158,27 +172,19 @@ TEST_CASE("posegraft-repair --noisy-smoothing: a shaking joint from its own low-
     glm::quat& q = in.motion.frames[static_cast<std::size_t>(f)].local_rotations[uf];
     q = math::normalize_or_identity(q * math::from_axis_angle(glm::vec3(0, 0, 1), (f % 2 ? 25.f : -25.f) * math::kPi / 180.f));
   }
-  const fs::path shaking = w.dir / "shaking.bvh", a = w.dir / "a.bvh", b = w.dir / "b.bvh";
-  io::write_bvh(shaking.string(), in.motion, in.layout);
-  const std::string args = "--database \"" + w.db.string() + "\" --input \"" + shaking.string() + "\"";
-  const Run def = w.run(args + " --output \"" + a.string() + "\"");
-  const Run off = w.run(args + " --output \"" + b.string() + "\" --noisy-smoothing 0");
-  INFO(def.err << off.err);
-  REQUIRE(def.exit_code == 0);
-  REQUIRE(off.exit_code == 0);
-  const io::BvhFile ra = io::read_bvh(a.string()), rb = io::read_bvh(b.string());
+  const auto [ra, rb] = w.repair_with_and_without(in, "--noisy-smoothing 0");
   for (int f = 0; f < 200; ++f) {  // before the burst the option changes nothing
     const auto uf2 = static_cast<std::size_t>(f);
-    CHECK(math::geodesic_angle(ra.motion.frames[uf2].local_rotations[uf], rb.motion.frames[uf2].local_rotations[uf]) < 1e-4f);
+    CHECK(math::geodesic_angle(ra.frames[uf2].local_rotations[uf], rb.frames[uf2].local_rotations[uf]) < 1e-4f);
   }
   double err_in = 0, err_a = 0, err_b = 0, differ = 0;
   for (int f = 205; f < 240; ++f) {
     const auto uf2 = static_cast<std::size_t>(f);
     const glm::quat& t = truth.frames[uf2].local_rotations[uf];
     err_in += math::geodesic_angle(in.motion.frames[uf2].local_rotations[uf], t);
-    err_a += math::geodesic_angle(ra.motion.frames[uf2].local_rotations[uf], t);
-    err_b += math::geodesic_angle(rb.motion.frames[uf2].local_rotations[uf], t);
-    differ += math::geodesic_angle(ra.motion.frames[uf2].local_rotations[uf], rb.motion.frames[uf2].local_rotations[uf]);
+    err_a += math::geodesic_angle(ra.frames[uf2].local_rotations[uf], t);
+    err_b += math::geodesic_angle(rb.frames[uf2].local_rotations[uf], t);
+    differ += math::geodesic_angle(ra.frames[uf2].local_rotations[uf], rb.frames[uf2].local_rotations[uf]);
   }
   INFO("mean forearm error, degrees: input " << err_in / 35 * 180 / math::kPi << ", default " << err_a / 35 * 180 / math::kPi
                                              << ", --noisy-smoothing 0 " << err_b / 35 * 180 / math::kPi);
@@ -195,21 +201,13 @@ TEST_CASE("posegraft-repair --no-undo-leg-swap: swapped legs exchanged back by d
   const LegPair legs = find_legs(s);
   REQUIRE_FALSE(legs.empty());
   for (int f = 200; f < 260; ++f) exchange_legs(s, legs, in.motion.frames[static_cast<std::size_t>(f)]);
-  const fs::path swapped = w.dir / "swapped.bvh", a = w.dir / "a.bvh", b = w.dir / "b.bvh";
-  io::write_bvh(swapped.string(), in.motion, in.layout);
-  const std::string args = "--database \"" + w.db.string() + "\" --input \"" + swapped.string() + "\"";
-  const Run def = w.run(args + " --output \"" + a.string() + "\"");
-  const Run off = w.run(args + " --output \"" + b.string() + "\" --no-undo-leg-swap");
-  INFO(def.err << off.err);
-  REQUIRE(def.exit_code == 0);
-  REQUIRE(off.exit_code == 0);
-  const io::BvhFile ra = io::read_bvh(a.string()), rb = io::read_bvh(b.string());
+  const auto [ra, rb] = w.repair_with_and_without(in, "--no-undo-leg-swap");
   double err_in = 0, err_a = 0, err_b = 0;
   for (int f = 205; f < 260; ++f) {
     const auto fu = static_cast<std::size_t>(f);
     err_in += eval::mean_joint_position_error_m(s, in.motion.frames[fu], truth.frames[fu]);
-    err_a += eval::mean_joint_position_error_m(s, ra.motion.frames[fu], truth.frames[fu]);
-    err_b += eval::mean_joint_position_error_m(s, rb.motion.frames[fu], truth.frames[fu]);
+    err_a += eval::mean_joint_position_error_m(s, ra.frames[fu], truth.frames[fu]);
+    err_b += eval::mean_joint_position_error_m(s, rb.frames[fu], truth.frames[fu]);
   }
   INFO("mean joint error, mm: input " << 1000 * err_in / 55 << ", default " << 1000 * err_a / 55 << ", --no-undo-leg-swap "
                                       << 1000 * err_b / 55);

@@ -557,7 +557,6 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
           latch_step_rad_[ju] = 0.f;  // released (flipped back, or back where it was); this frame's step still counts
         } else if (c.jump_latch_rad > 0.f && step >= c.jump_latch_rad) {
           latch_step_rad_[ju] = step;
-          oscillating_[ju] = false;  // a flip leaves the motion: not noise around it
           latch_from_[ju] = prev_rotation_[ju];
           latch_until_s_[ju] = now + static_cast<double>(c.jump_latch_max_s);
           flip_step_[ju] = d;
@@ -635,7 +634,7 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     const bool cont_fire = cont >= 1.f || now < continuity_until_s_[ju] - 1e-9 ||
                            (continuity_run_[ju] > 0 && continuity_run_[ju] < c.release_frames);
     continuity_run_[ju] = cont_fire ? continuity_run_[ju] + 1 : 0;
-    if (!cont_fire || latch_step_rad_[ju] > 0.f) oscillating_[ju] = false;
+    if (!cont_fire || latch_step_rad_[ju] > 0.f) oscillating_[ju] = false;  // a flip leaves the motion: not noise around it
     if (sensor_low_[ju]) {
       out.label[ju] = Label::low;
       out.decided_by[ju] = Cue::sensor;

@@ -55,6 +55,9 @@ void point_bones_at(const Skeleton& skeleton, Pose& pose, const std::array<glm::
                     const std::array<bool, kMaxJoints>& has_target, const std::array<glm::vec3, kMaxJoints>& end_targets,
                     const std::array<bool, kMaxJoints>& has_end_target) noexcept;
 
+/// `root` and every joint below it, in index order (root first: parents come first).
+std::vector<int> subtree(const Skeleton& skeleton, int root);
+
 /// The joints of the two legs (each leg's subtree from its hip joint, hip first), for
 /// exchange_legs. Empty when the skeleton has no mirrored pair of legs.
 struct LegPair {
@@ -147,21 +150,22 @@ inline void point_bones_at(const Skeleton& s, Pose& pose, const std::array<glm::
   }
 }
 
-inline LegPair find_legs(const Skeleton& s) {
-  LegPair pair;
-  const std::vector<Limb> limbs = find_limbs(s);
-  for (const Limb& l : limbs) {
-    if (!l.leg || l.mirror_limb < 0) continue;
-    const int ra = l.chain.front(), rb = limbs[static_cast<std::size_t>(l.mirror_limb)].chain.front();
-    for (int j = 0; j < s.joint_count(); ++j) {
-      for (int k = j; k >= 0; k = s.parent(k)) {
-        if (k == ra) pair.a.push_back(j);
-        if (k == rb) pair.b.push_back(j);
+inline std::vector<int> subtree(const Skeleton& s, int root) {
+  std::vector<int> joints;
+  for (int j = root; j < s.joint_count(); ++j)
+    for (int k = j; k >= 0; k = s.parent(k))
+      if (k == root) {
+        joints.push_back(j);
+        break;
       }
-    }
-    break;
-  }
-  return pair;
+  return joints;
+}
+
+inline LegPair find_legs(const Skeleton& s) {
+  const std::vector<Limb> limbs = find_limbs(s);
+  for (const Limb& l : limbs)
+    if (l.leg && l.mirror_limb >= 0) return {subtree(s, l.chain.front()), subtree(s, limbs[static_cast<std::size_t>(l.mirror_limb)].chain.front())};
+  return {};
 }
 
 inline void exchange_legs(const Skeleton& s, const LegPair& legs, Pose& pose) noexcept {

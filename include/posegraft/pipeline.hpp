@@ -186,10 +186,9 @@ class Pipeline {
   // Per joint the low-passed measurement (PipelineConfig::noisy_smoothing_s).
   Pose smoothed_;
   std::array<bool, kMaxJoints> smoothed_valid_{};
-  // Joints whose replacement is an estimate from their own measurement (own_estimate_):
-  // the low-passed value of a noisy joint, or the legs with their labels exchanged back.
+  // Joints whose replacement is an estimate from their own measurement (held in
+  // query_input_): the low-passed value of a noisy joint, or the legs exchanged back.
   std::array<bool, kMaxJoints> own_{};
-  Pose own_estimate_;
   // PipelineConfig::undo_leg_swap: the legs (setup) and the exchanged pose with its FK.
   LegPair legs_;
   Pose exchanged_;
@@ -228,7 +227,6 @@ void Pipeline<Components>::reset() noexcept {
   last_valid_ = Pose(joint_count_);
   smoothed_ = Pose(joint_count_);
   smoothed_valid_.fill(false);
-  own_estimate_ = Pose(joint_count_);
   exchanged_ = Pose(joint_count_);
   out_ = PipelineOutput{};
   out_.pose = Pose(joint_count_);
@@ -359,13 +357,15 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   out_.labels.noisy.fill(false);  // a user Confidence type that does not set it: never noisy
   confidence_.evaluate(clean_, out_.labels);
 
-  // Estimates from the joints' own measurements: noisy joints low-passed, swapped legs exchanged back.
+  // Estimates from the joints' own measurements, written into Eq. 1's input: noisy joints
+  // low-passed, swapped legs exchanged back.
+  query_input_ = clean_.pose;
   own_.fill(false);
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     if (config_.noisy_smoothing_s > 0.f && smoothed_valid_[ju] && out_.labels.noisy[ju]) {
       own_[ju] = true;
-      own_estimate_.local_rotations[ju] = smoothed_.local_rotations[ju];
+      query_input_.local_rotations[ju] = smoothed_.local_rotations[ju];
     }
   }
   out_.legs_exchanged = try_leg_exchange();
@@ -373,27 +373,25 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
     for (const std::vector<int>* side : {&legs_.a, &legs_.b})
       for (int j : *side) {
         own_[static_cast<std::size_t>(j)] = true;
-        own_estimate_.local_rotations[static_cast<std::size_t>(j)] = exchanged_.local_rotations[static_cast<std::size_t>(j)];
+        query_input_.local_rotations[static_cast<std::size_t>(j)] = exchanged_.local_rotations[static_cast<std::size_t>(j)];
       }
 
   // 2. Eq. 1 with the confident joints and the previous output. A joint with an estimate
   // of its own is replaced by that estimate, and Eq. 1 takes the estimate as a measured
   // joint: the database is searched only for the joints left without one.
-  bool any_replaced = false, any_own = false, needs_database = false;
+  bool any_own = false, needs_database = false;
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     const bool confident = valid_[ju] && out_.labels.label[ju] == Label::confident;
-    if (confident) own_[ju] = false;
+    if (confident && own_[ju]) {  // a confident joint keeps its measurement
+      own_[ju] = false;
+      query_input_.local_rotations[ju] = clean_.pose.local_rotations[ju];
+    }
     query_.confident[ju] = confident || own_[ju];
     replace_[ju] = !confident;
-    any_replaced = any_replaced || !confident;
     any_own = any_own || own_[ju];
     needs_database = needs_database || (!confident && !own_[ju]);
   }
-  query_input_ = clean_.pose;
-  if (any_own)
-    for (int j = 0; j < joint_count_; ++j)
-      if (own_[static_cast<std::size_t>(j)]) query_input_.local_rotations[static_cast<std::size_t>(j)] = own_estimate_.local_rotations[static_cast<std::size_t>(j)];
   query_.input = &query_input_;
   query_.previous_output = have_previous_ ? &previous_output_ : nullptr;
   query_.weights = &config_.weights;
@@ -410,7 +408,7 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
     for (int j = 0; j < joint_count_; ++j)
       if (own_[static_cast<std::size_t>(j)])
         for (int i = 0; i < candidate_count; ++i)
-          candidates_[static_cast<std::size_t>(i)].local_rotations[static_cast<std::size_t>(j)] = own_estimate_.local_rotations[static_cast<std::size_t>(j)];
+          candidates_[static_cast<std::size_t>(i)].local_rotations[static_cast<std::size_t>(j)] = query_input_.local_rotations[static_cast<std::size_t>(j)];
   } else if (any_own) {
     // Every replaced joint has its own estimate: one candidate, no search.
     candidates_[0] = query_input_;

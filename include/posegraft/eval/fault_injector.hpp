@@ -141,6 +141,7 @@ FaultedSequence inject_faults(const Motion& truth, const FaultConfig& config, st
 using posegraft::Limb;
 using posegraft::find_limbs;
 using posegraft::point_bones_at;
+using posegraft::subtree;
 
 // ---------------------------------------------------------------------------
 // Implementation
@@ -176,13 +177,6 @@ struct Rng {
   }
 };
 
-inline bool is_descendant(const Skeleton& s, int j, int ancestor) {
-  for (int k = j; k >= 0; k = s.parent(k))
-    if (k == ancestor) return true;
-  return false;
-}
-
-
 }  // namespace detail_faults
 
 inline FaultedSequence inject_faults(const Motion& truth, const FaultConfig& cfg, std::uint64_t seed) {
@@ -209,12 +203,6 @@ inline FaultedSequence inject_faults(const Motion& truth, const FaultConfig& cfg
   for (std::size_t i = 0; i < limbs.size(); ++i) all_limbs[i] = static_cast<int>(i);
 
   const double dt = truth.frame_time_s > 0.0 ? truth.frame_time_s : 1.0 / 30.0;
-  auto subtree = [&](int root) {
-    std::vector<int> js;
-    for (int j = root; j < n; ++j)
-      if (detail_faults::is_descendant(s, j, root)) js.push_back(j);
-    return js;
-  };
 
   double t = cfg.lead_in_s;
   const double duration = (T - 1) * dt;
@@ -252,7 +240,7 @@ inline FaultedSequence inject_faults(const Motion& truth, const FaultConfig& cfg
         const int li = pick_limb(all_limbs);
         const Limb& limb = limbs[static_cast<std::size_t>(li)];
         const int start = limb.chain[static_cast<std::size_t>(rng.index(static_cast<int>(limb.chain.size())))];
-        ev.joints = subtree(start);
+        ev.joints = subtree(s, start);
         const int lag = std::max(1, static_cast<int>(std::lround(rng.uniform(0.3, 1.0) / dt)));
         for (int f = first; f < first + count; ++f)
           for (int j : ev.joints) {
@@ -348,7 +336,7 @@ inline FaultedSequence inject_faults(const Motion& truth, const FaultConfig& cfg
         const Limb& A = limbs[static_cast<std::size_t>(legs[0])];
         if (A.mirror_limb < 0) { applied = false; break; }
         const Limb& B = limbs[static_cast<std::size_t>(A.mirror_limb)];
-        const std::vector<int> ta = subtree(A.chain.front()), tb = subtree(B.chain.front());
+        const std::vector<int> ta = subtree(s, A.chain.front()), tb = subtree(s, B.chain.front());
         const LegPair pair{ta, tb};
         for (int f = first; f < first + count; ++f) {
           exchange_legs(s, pair, poses[static_cast<std::size_t>(f)]);
