@@ -30,7 +30,7 @@ const char* const kUsage =
     "                        [--input-format bvh|kinect2-csv]\n"
     "                        [--labels LABELS.csv] [--limits LIMITS.txt] [--top-k K] [--alpha A] [--beta B]\n"
     "                        [--crossfade SECONDS] [--fade-in SECONDS] [--noisy-smoothing SECONDS] [--search-work-limit N]\n"
-    "                        [--no-undo-leg-swap] [--no-mirror] [--html PLAYER.html] [--quiet]\n";
+    "                        [--history-frames N] [--no-undo-leg-swap] [--no-mirror] [--html PLAYER.html] [--quiet]\n";
 
 struct Options {
   std::string database, input, states, output, labels, limits, html;
@@ -42,6 +42,7 @@ struct Options {
   float fade_in_s = IntegratorConfig{}.fade_in_s;
   float noisy_smoothing_s = PipelineConfig{}.noisy_smoothing_s;
   long long search_work_limit = 0;  // PipelineConfig::search_work_limit (0 = exact)
+  int history_frames = PipelineConfig{}.history_frames;
   bool mirror = true;
   bool undo_leg_swap = PipelineConfig{}.undo_leg_swap;
   bool quiet = false;
@@ -91,6 +92,11 @@ Options parse_options(int argc, char** argv) {
       const double n = parse_number(a, value());
       if (n < 0 || n > 1e15 || n != std::floor(n)) throw UsageError{"--search-work-limit: expected an integer >= 0 (0 = exact search)"};
       o.search_work_limit = static_cast<long long>(n);
+    }
+    else if (a == "--history-frames") {
+      const double n = parse_number(a, value());
+      if (n < 0 || n > 1e7 || n != std::floor(n)) throw UsageError{"--history-frames: expected an integer in 0..10000000 (0 = the database alone)"};
+      o.history_frames = static_cast<int>(n);
     }
     else if (a == "--no-mirror") o.mirror = false;
     else if (a == "--no-undo-leg-swap") o.undo_leg_swap = false;
@@ -208,6 +214,7 @@ int run(const Options& o) {
   config.integrator.fade_in_s = o.fade_in_s;
   config.noisy_smoothing_s = o.noisy_smoothing_s;
   config.undo_leg_swap = o.undo_leg_swap;
+  config.history_frames = o.history_frames;
   config.search_work_limit = o.search_work_limit;
   Pipeline<> pipeline(database, std::move(limits), config);
 
@@ -219,7 +226,7 @@ int run(const Options& o) {
   repaired.frames.reserve(motion.frames.size());
   std::vector<std::array<const char*, kMaxJoints>> labels(motion.frames.size());
   std::array<long long, 6> flagged_by_cue{};
-  long long replaced_joint_frames = 0, searches_cut = 0;
+  long long replaced_joint_frames = 0, searches_cut = 0, from_history = 0;
   double seconds = 0.0;
   Frame frame(skeleton.joint_count());
   posegraft_examples::RunRecord record;
@@ -240,6 +247,7 @@ int run(const Options& o) {
     const PipelineOutput& out = pipeline.process(frame);
     seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     searches_cut += !out.search_complete;
+    from_history += out.from_history;
     if (!o.html.empty()) record.add(frame, out);
     Pose pose = out.pose;
     pose.root_translation_m = motion.frames[f].root_translation_m;  // root translation kept
@@ -283,6 +291,7 @@ int run(const Options& o) {
         flagged_by_cue[static_cast<std::size_t>(Cue::hierarchy)], replaced_joint_frames,
         1e6 * seconds / static_cast<double>(motion.frame_count()));
     if (o.search_work_limit > 0) std::printf("; searches cut by the work limit %lld", searches_cut);
+    if (o.history_frames > 0) std::printf("; frames replaced from the stream's own history %lld", from_history);
     std::printf("\n");
     if (kinect) print_plausibility(skeleton, sensor.frames, motion, repaired, pipeline.confidence());
   }

@@ -122,9 +122,9 @@ TEST_CASE("Injected faults are repaired to at most 40% of the raw error", "[pipe
   WARN("faulty frames: " << faulty_frames << ", raw " << raw_mm << " mm, repaired " << ours_mm
                          << " mm (" << 100.0 * ours_mm / raw_mm << "%); clean frames: " << clean_frames << ", changed "
                          << clean_mm << " mm");
-  // Issue 5's goal is ours <= 40% of raw; measured here: 56% (docs/pipeline.md). The
+  // Issue 5's goal is ours <= 40% of raw; measured here: 48% (docs/pipeline.md). The
   // goal is NOT met; this bound guards the measured figure against regressions.
-  CHECK(ours_mm <= 0.60 * raw_mm);
+  CHECK(ours_mm <= 0.50 * raw_mm);
   CHECK(clean_mm <= 5.0);
 }
 
@@ -219,6 +219,35 @@ TEST_CASE("Swapped legs are exchanged back instead of replaced from the database
   CHECK(exchanged_faulty > r.faulty / 2);
   CHECK(exchanged_clean == 0);
   CHECK(r.default_mm < 0.5 * r.other_mm);
+}
+
+TEST_CASE("Folded and frozen limbs take the stream's own earlier poses when they match better than the database", "[pipeline]") {
+  // Folds and freezes alone (the measurement holds nothing of the truth): with
+  // PipelineConfig::history_frames (the default) a replaced joint may come from the
+  // clip's own earlier frames in which every joint was trusted; with 0, from the
+  // database alone (the paper's method).
+  REQUIRE(PipelineConfig().history_frames > 0);
+  PipelineConfig off;
+  off.history_frames = 0;
+  for (const eval::FaultType type : {eval::FaultType::fold_into_body, eval::FaultType::frozen}) {
+    INFO(eval::to_string(type));
+    long long from_history = 0;
+    const OneFaultRun r = run_one_fault(type, 3, {"06_15", "13_30", "09_12"}, off,
+                                        [&](bool, const PipelineOutput& a, const PipelineOutput& b, const Frame&) {
+                                          CHECK_FALSE(b.from_history);
+                                          if (!a.from_history) return;
+                                          ++from_history;
+                                          bool any_low = false;  // the history only serves joints to be replaced
+                                          for (int j = 0; j < a.pose.joint_count; ++j)
+                                            any_low = any_low || a.labels.label[static_cast<std::size_t>(j)] != Label::confident;
+                                          CHECK(any_low);
+                                        });
+    WARN(eval::to_string(type) << ", " << r.faulty << " faulty frames (" << from_history << " frames from the history): raw "
+                               << r.raw_mm << " mm, database alone " << r.other_mm << " mm, with the history " << r.default_mm
+                               << " mm");
+    CHECK(from_history > 0);
+    CHECK(r.default_mm < r.other_mm);
+  }
 }
 
 TEST_CASE("PipelineConfig::search_work_limit cuts the search and the output says so", "[pipeline]") {

@@ -68,18 +68,23 @@ struct Workspace {
     std::ofstream o(p, std::ios::binary);
     o << text;
   }
-  /// `edited` (the input with a fault put in) repaired with the default options and
-  /// with `option`; both must succeed. Returns the two repaired motions.
-  std::pair<Motion, Motion> repair_with_and_without(const io::BvhFile& edited, const std::string& option) const {
+  /// `edited` (the input with a fault put in) repaired with `option_a` and with
+  /// `option_b`; both must succeed. Returns the two repaired motions.
+  std::pair<Motion, Motion> repair_two_ways(const io::BvhFile& edited, const std::string& option_a,
+                                            const std::string& option_b) const {
     const fs::path in = dir / "edited.bvh", a = dir / "a.bvh", b = dir / "b.bvh";
     io::write_bvh(in.string(), edited.motion, edited.layout);
     const std::string args = "--database \"" + db.string() + "\" --input \"" + in.string() + "\"";
-    const Run def = run(args + " --output \"" + a.string() + "\"");
-    const Run other = run(args + " --output \"" + b.string() + "\" " + option);
+    const Run def = run(args + " --output \"" + a.string() + "\" " + option_a);
+    const Run other = run(args + " --output \"" + b.string() + "\" " + option_b);
     INFO(def.err << other.err);
     REQUIRE(def.exit_code == 0);
     REQUIRE(other.exit_code == 0);
     return {io::read_bvh(a.string()).motion, io::read_bvh(b.string()).motion};
+  }
+  /// The same with the default options and with `option`.
+  std::pair<Motion, Motion> repair_with_and_without(const io::BvhFile& edited, const std::string& option) const {
+    return repair_two_ways(edited, "", option);
   }
 };
 
@@ -161,7 +166,9 @@ TEST_CASE("posegraft-repair --noisy-smoothing: a shaking joint from its own low-
   // The input with a jitter burst on the left forearm: with the default the repaired
   // forearm is its own low-passed measurement, with --noisy-smoothing 0 it comes from
   // the database (here, with the subject's own walk in it, about as good: which source
-  // is better on held-out clips is measured in tests/test_pipeline.cpp).
+  // is better on held-out clips is measured in tests/test_pipeline.cpp). The stream's
+  // history is off in both runs: it holds the same walk's earlier steps, which come within
+  // a degree of the low-passed forearm and would hide which source was taken.
   Workspace w;
   io::BvhFile in = io::read_bvh(w.input.string());
   const int fore = in.motion.skeleton.index_of("lForeArm");
@@ -172,7 +179,7 @@ TEST_CASE("posegraft-repair --noisy-smoothing: a shaking joint from its own low-
     glm::quat& q = in.motion.frames[static_cast<std::size_t>(f)].local_rotations[uf];
     q = math::normalize_or_identity(q * math::from_axis_angle(glm::vec3(0, 0, 1), (f % 2 ? 25.f : -25.f) * math::kPi / 180.f));
   }
-  const auto [ra, rb] = w.repair_with_and_without(in, "--noisy-smoothing 0");
+  const auto [ra, rb] = w.repair_two_ways(in, "--history-frames 0", "--history-frames 0 --noisy-smoothing 0");
   for (int f = 0; f < 200; ++f) {  // before the burst the option changes nothing
     const auto uf2 = static_cast<std::size_t>(f);
     CHECK(math::geodesic_angle(ra.frames[uf2].local_rotations[uf], rb.frames[uf2].local_rotations[uf]) < 1e-4f);
@@ -213,6 +220,51 @@ TEST_CASE("posegraft-repair --no-undo-leg-swap: swapped legs exchanged back by d
                                       << 1000 * err_b / 55);
   CHECK(err_a < 0.5 * err_b);
   CHECK(err_a < 0.3 * err_in);
+}
+
+TEST_CASE("posegraft-repair --history-frames: a frozen arm from the walk's own earlier steps or from the database", "[cli]") {
+  // The left arm held still for 0.8 s of a walk (a tracker that lost it): by
+  // default the replacement may come from the input's own earlier steps, with
+  // --history-frames 0 from the database alone (which holds the same subject's brisk
+  // walk, 07_12).
+  Workspace w;
+  io::BvhFile in = io::read_bvh(w.input.string());
+  const Skeleton& s = in.motion.skeleton;
+  const Motion truth = in.motion;
+  const int first = 192, last = 288;  // 1.6 .. 2.4 s at 120 fps
+  REQUIRE(in.motion.frame_count() > last);
+  for (const char* name : {"lShldr", "lForeArm", "lHand"}) {
+    const int j = s.index_of(name);
+    REQUIRE(j >= 0);
+    const auto ju = static_cast<std::size_t>(j);
+    for (int f = first; f < last; ++f)
+      in.motion.frames[static_cast<std::size_t>(f)].local_rotations[ju] = in.motion.frames[static_cast<std::size_t>(first)].local_rotations[ju];
+  }
+  const auto [ra, rb] = w.repair_with_and_without(in, "--history-frames 0");
+  double err_in = 0, err_a = 0, err_b = 0;
+  for (int f = first; f < last; ++f) {
+    const auto fu = static_cast<std::size_t>(f);
+    err_in += eval::mean_joint_position_error_m(s, in.motion.frames[fu], truth.frames[fu]);
+    err_a += eval::mean_joint_position_error_m(s, ra.frames[fu], truth.frames[fu]);
+    err_b += eval::mean_joint_position_error_m(s, rb.frames[fu], truth.frames[fu]);
+  }
+  const double n = last - first;
+  INFO("mean joint error, mm: input " << 1000 * err_in / n << ", default " << 1000 * err_a / n << ", --history-frames 0 "
+                                      << 1000 * err_b / n);
+  CHECK(err_a < err_b);
+  CHECK(err_a < 0.7 * err_in);
+
+  // The summary says how many frames took the history's answer, and only when it is on.
+  const fs::path edited = w.dir / "edited.bvh", out = w.dir / "out.bvh";
+  const std::string args = "--database \"" + w.db.string() + "\" --input \"" + edited.string() + "\" --output \"" + out.string() + "\"";
+  const Run on = w.run(args), off = w.run(args + " --history-frames 0");
+  REQUIRE(on.exit_code == 0);
+  REQUIRE(off.exit_code == 0);
+  const std::string key = "frames replaced from the stream's own history ";
+  const auto at = on.out.find(key);
+  REQUIRE(at != std::string::npos);
+  CHECK(std::stoll(on.out.substr(at + key.size())) > 0);
+  CHECK(off.out.find(key) == std::string::npos);
 }
 
 TEST_CASE("posegraft-repair uses the sensor states and completes missing joints", "[cli]") {
@@ -295,6 +347,8 @@ TEST_CASE("posegraft-repair rejects bad input with one clear line and no output"
       {"bad --top-k", w.base() + out_arg + " --top-k 0", "", "", 2, {"--top-k"}},
       {"bad --search-work-limit", w.base() + out_arg + " --search-work-limit 2.5", "", "", 2, {"--search-work-limit"}},
       {"bad --noisy-smoothing", w.base() + out_arg + " --noisy-smoothing -1", "", "", 2, {"--noisy-smoothing"}},
+      {"bad --history-frames", w.base() + out_arg + " --history-frames -1", "", "", 2, {"--history-frames"}},
+      {"fractional --history-frames", w.base() + out_arg + " --history-frames 1.5", "", "", 2, {"--history-frames"}},
   };
   for (const Case& c : cases) {
     INFO(c.what);

@@ -17,7 +17,10 @@
 //      returns the top-k matches; skipped when step 2 covered every low joint.
 //   4. The replacement for every other non-confident joint is the cost-weighted blend
 //      of the top-k matches (Eq. 2 per match, averaged); the single matches follow as
-//      fallbacks for the Integrator's self-penetration check.
+//      fallbacks for the Integrator's self-penetration check. When a frame of the
+//      stream's own history (stream_history.hpp: the last frames in which every joint
+//      was trusted) matches the confident joints more closely than the best database
+//      sample, its rotations are the replacement instead.
 //   5. The Integrator cross-fades, smooths, clamps into the LimitTable and keeps
 //      every confident joint exactly as measured (integrator.hpp).
 //
@@ -48,10 +51,12 @@
 #include "posegraft/pose.hpp"
 #include "posegraft/pose_database.hpp"
 #include "posegraft/replacement_solver.hpp"
+#include "posegraft/stream_history.hpp"
 
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 
 namespace posegraft {
 
@@ -101,6 +106,14 @@ struct PipelineConfig {
   /// to the previous output (sum of the legs' joint angles); else the legs come from
   /// the database as usual. PipelineOutput::legs_exchanged says when.
   bool undo_leg_swap = true;
+  /// Frames of the stream's own history searched beside the database (StreamHistory):
+  /// the last frames in which every joint was valid and confident. A joint to be
+  /// replaced takes the rotation of the history frame whose confident joints match best
+  /// when that match is closer than the database's best sample (first term of Eq. 1 on
+  /// both). 900 = 30 s at 30 fps, several repeats of most movements, for ~10 us per
+  /// frame that needs a replacement; 0 = off (the paper's method: the database alone).
+  /// PipelineOutput::from_history says when. See docs/pipeline.md.
+  int history_frames = 900;
 
   PipelineConfig() noexcept { confidence.range_of_motion_enabled = false; }
 };
@@ -125,6 +138,9 @@ struct PipelineOutput {
   /// true when this frame's legs are the measured legs with their labels exchanged back
   /// (PipelineConfig::undo_leg_swap).
   bool legs_exchanged = false;
+  /// The replacement of this frame came from the stream's own history, not the database
+  /// (PipelineConfig::history_frames); matches[] still lists the database's matches.
+  bool from_history = false;
 };
 
 template <class Components = DefaultComponents>
@@ -160,6 +176,10 @@ class Pipeline {
   void compose_match(int sample, const Pose& facing, Pose& out) const noexcept;
   void blend_candidates(const Pose& facing) noexcept;
   bool try_leg_exchange() noexcept;
+  /// PipelineConfig::history_frames: puts the best history frame's rotations into
+  /// candidate 0 when it beats the database's best match (or there is none).
+  bool take_history(bool have_database_match) noexcept;
+  void update_history() noexcept;
 
   const Database* database_;
   PipelineConfig config_;
@@ -193,6 +213,12 @@ class Pipeline {
   LegPair legs_;
   Pose exchanged_;
   GlobalPose fk_measured_, fk_exchanged_;
+  // PipelineConfig::history_frames: the stream's trusted frames, and which joints were not
+  // trusted in the previous frame (a joint turning low makes the history forget the last
+  // frozen_frames frames: the fault may have begun that long before it was seen).
+  StreamHistory history_;
+  std::array<bool, kMaxJoints> was_untrusted_{};
+  long long frame_index_ = 0;
   bool have_previous_ = false;
   double last_time_s_ = 0.0;
   PipelineOutput out_;
@@ -213,6 +239,7 @@ Pipeline<Components>::Pipeline(const Database& database, Limits limits, Pipeline
   if (config_.top_k > kMaxTopK) config_.top_k = kMaxTopK;
   integrator_ = IntegratorType(database.skeleton(), &confidence_.limits(), &confidence_.body(), config_.integrator);
   legs_ = find_legs(database.skeleton());
+  history_ = StreamHistory(database, config_.history_frames);
   reset();
 }
 
@@ -223,6 +250,9 @@ void Pipeline<Components>::reset() noexcept {
   integrator_.reset();
   have_previous_ = false;
   last_time_s_ = 0.0;
+  history_.reset();
+  was_untrusted_.fill(false);
+  frame_index_ = 0;
   previous_output_ = Pose(joint_count_);
   last_valid_ = Pose(joint_count_);
   smoothed_ = Pose(joint_count_);
@@ -401,6 +431,7 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   int candidate_count = 0;
   result_.match_count = 0;
   result_.complete = true;
+  out_.from_history = false;
   if (needs_database && database_->sample_count() > 0) {
     solver_.solve(query_, result_);
     blend_candidates(have_previous_ ? previous_output_ : clean_.pose);
@@ -409,7 +440,12 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
       if (own_[static_cast<std::size_t>(j)])
         for (int i = 0; i < candidate_count; ++i)
           candidates_[static_cast<std::size_t>(i)].local_rotations[static_cast<std::size_t>(j)] = query_input_.local_rotations[static_cast<std::size_t>(j)];
-  } else if (any_own) {
+  }
+  if (needs_database && history_.size() > 0) {
+    out_.from_history = take_history(candidate_count > 0);
+    if (out_.from_history && candidate_count == 0) candidate_count = 1;
+  }
+  if (candidate_count == 0 && any_own) {
     // Every replaced joint has its own estimate: one candidate, no search.
     candidates_[0] = query_input_;
     candidate_ptr_[0] = &candidates_[0];
@@ -431,10 +467,56 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   out_.matches = result_.matches;
   out_.search_complete = result_.complete;
 
+  update_history();
   previous_output_ = out_.pose;
   have_previous_ = true;
   last_time_s_ = clean_.time_s;
   return out_;
+}
+
+template <class Components>
+bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
+  history_.prepare(query_input_, query_.confident, config_.weights);
+  const float bound = have_database_match ? history_.cost(database_->feature_row(result_.matches[0].sample))
+                                          : std::numeric_limits<float>::infinity();
+  float cost = 0.f;
+  const int slot = history_.nearest(bound, cost);
+  if (slot < 0) return false;
+  Pose& candidate = candidates_[0];
+  if (!have_database_match) {
+    candidate = query_input_;  // measured and own estimates in place
+    candidate_ptr_[0] = &candidate;
+  }
+  const glm::quat* q = history_.rotations(slot);
+  const Pose& facing = have_previous_ ? previous_output_ : clean_.pose;
+  for (int j = 0; j < joint_count_; ++j) {
+    const auto ju = static_cast<std::size_t>(j);
+    if (!replace_[ju] || own_[ju]) continue;
+    if (j == 0) {  // as compose_match: the history's tilt under the heading shown
+      const glm::quat h = PoseDatabase::heading(math::normalize_or_identity(facing.local_rotations[0]));
+      const glm::quat tilt = PoseDatabase::database_root(math::normalize_or_identity(q[0]), database_->options().root);
+      candidate.local_rotations[0] = math::normalize_or_identity(h * tilt);
+    } else {
+      candidate.local_rotations[ju] = q[j];
+    }
+  }
+  return true;
+}
+
+template <class Components>
+void Pipeline<Components>::update_history() noexcept {
+  if (history_.capacity() == 0) return;
+  bool whole = true, turned = false;
+  for (int j = 0; j < joint_count_; ++j) {
+    const auto ju = static_cast<std::size_t>(j);
+    const bool untrusted = !valid_[ju] || out_.labels.label[ju] != Label::confident;
+    turned = turned || (untrusted && !was_untrusted_[ju]);
+    was_untrusted_[ju] = untrusted;
+    whole = whole && !untrusted;
+  }
+  if (turned) history_.forget_since(frame_index_ - config_.confidence.frozen_frames);
+  if (whole) history_.push(clean_.pose, frame_index_);
+  ++frame_index_;
 }
 
 }  // namespace posegraft

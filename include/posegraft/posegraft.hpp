@@ -35,6 +35,7 @@
 #include "posegraft/retarget.hpp"
 #include "posegraft/pose_database.hpp"
 #include "posegraft/replacement_solver.hpp"
+#include "posegraft/stream_history.hpp"
 
 // Stage 3: integration, and the whole pipeline
 #include "posegraft/integrator.hpp"

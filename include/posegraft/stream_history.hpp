@@ -1,0 +1,190 @@
+// posegraft/stream_history.hpp -- the stream's own trusted poses, searched beside the database.
+//
+// A motion-capture database holds other people's motion. The person in front of the sensor
+// repeats their own: a walk, a wave, a dance figure come back every few seconds, and in
+// the frames where every joint was trusted the sensor showed exactly how THIS person moves
+// the limb that is now folded into the body, frozen or dropped. StreamHistory keeps the
+// last `capacity` such frames of one stream (a ring buffer, features in the database's
+// row layout) and finds the one whose trusted joints are closest to the current frame's:
+//
+//   h^ = argmin_h  alpha sum_{c in Mconf} w_c^dist ||p^c - h^c||^2          (Eq. 1, first term)
+//
+// The Pipeline (pipeline.hpp) takes h^'s rotations for the joints it must replace when h^
+// matches the trusted joints more closely than the database's best sample does (the same
+// term, computed on that sample). There is no temporal term: measured on faults injected
+// into CMU clips (docs/pipeline.md, "The stream's own history"), the beta term that keeps a
+// database replacement close to the previous output held the history's answer near the
+// value shown at the fault's onset (faulty-frame error 50 % vs 48 % of raw).
+//
+// Only whole frames enter (every joint valid and confident: a frame with an own estimate,
+// a replacement or a missing joint does not), and a fault is usually seen a few frames
+// after it began (a frozen joint after `ConfidenceConfig::frozen_frames` exact repeats,
+// a jitter burst after two velocity reversals), so `forget_since(frame)` drops the newest
+// entries when a joint turns low: the Pipeline forgets the last frozen_frames frames.
+//
+// Cost: one weighted distance per entry (the database's SIMD kernel with early exit),
+// e.g. 900 entries x 144 floats, a few microseconds; nothing is searched when the
+// Pipeline needs no replacement.
+//
+// Thread safety: one StreamHistory per stream (it is per-stream state plus query scratch);
+// the const members may be called concurrently. Everything except the constructor and
+// assignment is noexcept and allocation-free.
+#pragma once
+
+#include "posegraft/config.hpp"
+#include "posegraft/detail/math.hpp"
+#include "posegraft/detail/search.hpp"
+#include "posegraft/pose.hpp"
+#include "posegraft/pose_database.hpp"
+#include "posegraft/replacement_solver.hpp"
+
+#include <array>
+#include <cstddef>
+#include <limits>
+#include <vector>
+
+namespace posegraft {
+
+class StreamHistory {
+ public:
+  StreamHistory() = default;
+  /// Room for `capacity` frames (>= 0; 0 = a history that never holds anything) in the
+  /// feature layout of `database` (which must outlive this object). Allocates.
+  StreamHistory(const PoseDatabase& database, int capacity);
+
+  /// Forgets every entry.
+  void reset() noexcept {
+    size_ = 0;
+    next_ = 0;
+  }
+
+  int capacity() const noexcept { return capacity_; }
+  /// Entries held (<= capacity()).
+  int size() const noexcept { return size_; }
+
+  /// Appends `pose` (local rotations of the database's skeleton) as the frame with index
+  /// `frame`; frame indices must increase. When full, the oldest entry is overwritten.
+  void push(const Pose& pose, long long frame) noexcept;
+
+  /// Drops the newest entries whose frame index is >= `frame`.
+  void forget_since(long long frame) noexcept;
+
+  /// Sets the query: targets p^c of the joints with confident[j] (their rotation in
+  /// `input`) weighted alpha * w_dist[j]; every other joint weight 0.
+  void prepare(const Pose& input, const std::array<bool, kMaxJoints>& confident,
+               const ReplacementWeights& weights) noexcept;
+
+  /// The prepared query's cost of a feature row in the database's layout (e.g.
+  /// database.feature_row(sample)), for comparison with nearest().
+  float cost(const float* row) const noexcept {
+    return stride_ > 0 ? detail::weighted_distance(row, target_.data(), weight_.data(), stride_,
+                                                   std::numeric_limits<float>::infinity())
+                       : 0.f;
+  }
+
+  /// The entry of smallest prepared cost below `bound` (pass infinity for any): its slot,
+  /// or -1 when none is below the bound (or the history is empty). `cost_out` receives its cost.
+  int nearest(float bound, float& cost_out) const noexcept;
+
+  /// Local rotations of the entry in `slot` (joint_count() of them, as pushed).
+  const glm::quat* rotations(int slot) const noexcept {
+    return rotations_.data() + static_cast<std::size_t>(slot) * static_cast<std::size_t>(joint_count_);
+  }
+  /// Frame index the entry in `slot` was pushed with.
+  long long frame(int slot) const noexcept { return frames_[static_cast<std::size_t>(slot)]; }
+
+  int joint_count() const noexcept { return joint_count_; }
+
+ private:
+  const PoseDatabase* db_ = nullptr;
+  int capacity_ = 0;
+  int joint_count_ = 0;
+  int stride_ = 0;
+  int size_ = 0;
+  int next_ = 0;  // slot the next push writes
+  detail::aligned_vector<float> rows_;
+  std::vector<glm::quat> rotations_;
+  std::vector<long long> frames_;
+  detail::aligned_vector<float> target_, weight_;
+};
+
+// ---------------------------------------------------------------------------
+// Implementation
+// ---------------------------------------------------------------------------
+
+inline StreamHistory::StreamHistory(const PoseDatabase& database, int capacity)
+    : db_(&database),
+      capacity_(capacity > 0 ? capacity : 0),
+      joint_count_(database.joint_count()),
+      stride_(database.feature_stride()),
+      rows_(static_cast<std::size_t>(capacity_) * static_cast<std::size_t>(stride_), 0.f),
+      rotations_(static_cast<std::size_t>(capacity_) * static_cast<std::size_t>(joint_count_), math::identity()),
+      frames_(static_cast<std::size_t>(capacity_), 0),
+      target_(static_cast<std::size_t>(stride_), 0.f),
+      weight_(static_cast<std::size_t>(stride_), 0.f) {}
+
+inline void StreamHistory::push(const Pose& pose, long long frame) noexcept {
+  if (capacity_ == 0) return;
+  POSEGRAFT_ASSERT(pose.joint_count == joint_count_, "StreamHistory::push: pose and database joint counts differ");
+  const auto slot = static_cast<std::size_t>(next_);
+  const RootHandling root = db_->options().root;
+  float* row = rows_.data() + slot * static_cast<std::size_t>(stride_);
+  for (int b = 0; b < db_->feature_joint_count(); ++b) {
+    const int j = db_->feature_joint(b);
+    glm::quat q = math::normalize_or_identity(pose.local_rotations[static_cast<std::size_t>(j)]);
+    if (j == 0) q = PoseDatabase::database_root(q, root);
+    PoseDatabase::rotation_feature(q, row + PoseDatabase::kFeatureFloatsPerJoint * b);
+  }
+  glm::quat* r = rotations_.data() + slot * static_cast<std::size_t>(joint_count_);
+  for (int j = 0; j < joint_count_; ++j) r[j] = pose.local_rotations[static_cast<std::size_t>(j)];
+  frames_[slot] = frame;
+  next_ = next_ + 1 == capacity_ ? 0 : next_ + 1;
+  if (size_ < capacity_) ++size_;
+}
+
+inline void StreamHistory::forget_since(long long frame) noexcept {
+  while (size_ > 0) {
+    const int newest = next_ == 0 ? capacity_ - 1 : next_ - 1;
+    if (frames_[static_cast<std::size_t>(newest)] < frame) break;
+    next_ = newest;
+    --size_;
+  }
+}
+
+inline void StreamHistory::prepare(const Pose& input, const std::array<bool, kMaxJoints>& confident,
+                                   const ReplacementWeights& weights) noexcept {
+  if (!db_) return;
+  std::fill(target_.begin(), target_.end(), 0.f);
+  std::fill(weight_.begin(), weight_.end(), 0.f);
+  const RootHandling root = db_->options().root;
+  for (int b = 0; b < db_->feature_joint_count(); ++b) {
+    const int j = db_->feature_joint(b);
+    const auto ju = static_cast<std::size_t>(j);
+    const float w = weights.alpha * weights.w_dist[ju];
+    if (!confident[ju] || !(w > 0.f)) continue;  // also rejects NaN weights
+    glm::quat q = math::normalize_or_identity(input.local_rotations[ju]);
+    if (j == 0) q = PoseDatabase::database_root(q, root);
+    const auto o = static_cast<std::size_t>(PoseDatabase::kFeatureFloatsPerJoint * b);
+    PoseDatabase::rotation_feature(q, target_.data() + o);
+    for (std::size_t i = 0; i < static_cast<std::size_t>(PoseDatabase::kFeatureFloatsPerJoint); ++i) weight_[o + i] = w;
+  }
+}
+
+inline int StreamHistory::nearest(float bound, float& cost_out) const noexcept {
+  int best = -1;
+  float best_cost = bound;
+  // The entries are the `size_` slots before next_ (cyclically), oldest first.
+  const int oldest = next_ - size_ >= 0 ? next_ - size_ : next_ - size_ + capacity_;
+  for (int i = 0, s = oldest; i < size_; ++i, s = s + 1 == capacity_ ? 0 : s + 1) {
+    const float* row = rows_.data() + static_cast<std::size_t>(s) * static_cast<std::size_t>(stride_);
+    const float c = detail::weighted_distance(row, target_.data(), weight_.data(), stride_, best_cost);
+    if (c < best_cost) {
+      best_cost = c;
+      best = s;
+    }
+  }
+  cost_out = best_cost;
+  return best;
+}
+
+}  // namespace posegraft

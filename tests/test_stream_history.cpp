@@ -1,0 +1,179 @@
+// StreamHistory: the ring of a stream's trusted frames and its search, against a
+// brute-force reference on real CMU poses.
+#include "allocation_counter.hpp"
+#include "test_support.hpp"
+
+#include <posegraft/io/bvh.hpp>
+#include <posegraft/motion.hpp>
+#include <posegraft/retarget.hpp>
+#include <posegraft/stream_history.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <deque>
+#include <limits>
+#include <random>
+#include <string>
+
+using namespace posegraft;
+
+namespace {
+
+struct Setup {
+  Motion motion;
+  PoseDatabase db;
+};
+
+const Setup& setup() {
+  static const Setup s = [] {
+    Setup r;
+    Motion m = io::read_bvh(std::string(POSEGRAFT_SAMPLE_DATA_DIR) + "/cmu/13_30.bvh").motion;
+    m.frames.erase(m.frames.begin(), m.frames.begin() + kCmuConversionFrames);
+    r.motion = resample(m, 30.0);
+    r.db = PoseDatabase::build(r.motion.skeleton, {io::read_bvh(std::string(POSEGRAFT_SAMPLE_DATA_DIR) + "/cmu/13_07.bvh").motion}, {});
+    return r;
+  }();
+  return s;
+}
+
+/// Eq. 1's first term written out: sum over the feature joints with confident[j] of
+/// alpha w_dist[j] 4 (1 - cos theta_j), theta_j the angle between the two rotations
+/// (the root heading-free, as the database stores it).
+double reference_cost(const PoseDatabase& db, const Pose& a, const Pose& b, const std::array<bool, kMaxJoints>& confident,
+                      const ReplacementWeights& w) {
+  double sum = 0.0;
+  for (int k = 0; k < db.feature_joint_count(); ++k) {
+    const int j = db.feature_joint(k);
+    const auto ju = static_cast<std::size_t>(j);
+    if (!confident[ju]) continue;
+    glm::quat qa = a.local_rotations[ju], qb = b.local_rotations[ju];
+    if (j == 0) {
+      qa = PoseDatabase::database_root(qa, db.options().root);
+      qb = PoseDatabase::database_root(qb, db.options().root);
+    }
+    sum += static_cast<double>(w.alpha * w.w_dist[ju]) * 4.0 * (1.0 - std::cos(static_cast<double>(math::geodesic_angle(qa, qb))));
+  }
+  return sum;
+}
+
+}  // namespace
+
+TEST_CASE("StreamHistory finds the brute-force argmin over exactly the frames it holds", "[stream_history]") {
+  const Setup& s = setup();
+  const int n = s.motion.frame_count();
+  REQUIRE(n > 150);
+  const int capacity = 40;
+  StreamHistory h(s.db, capacity);
+  CHECK(h.capacity() == capacity);
+  std::deque<std::pair<long long, int>> held;  // (frame index, motion frame) as pushed, oldest first
+  std::mt19937 rng(7);
+  long long frame = 0;
+  int queries = 0;
+  for (int step = 0; step < 400; ++step) {
+    const int source = static_cast<int>(rng() % static_cast<unsigned>(n));
+    if (rng() % 9 == 0) {  // a joint turned low: forget the last few frames
+      const long long since = frame - static_cast<long long>(rng() % 8);
+      h.forget_since(since);
+      while (!held.empty() && held.back().first >= since) held.pop_back();
+    } else {
+      h.push(s.motion.frames[static_cast<std::size_t>(source)], frame);
+      held.emplace_back(frame, source);
+      if (static_cast<int>(held.size()) > capacity) held.pop_front();
+    }
+    frame += 1 + static_cast<long long>(rng() % 2);
+    REQUIRE(h.size() == static_cast<int>(held.size()));
+    if (held.empty()) continue;
+
+    // A query: another real pose, a random confident set, random per-joint weights.
+    const Pose& p = s.motion.frames[static_cast<std::size_t>(rng() % static_cast<unsigned>(n))];
+    std::array<bool, kMaxJoints> confident{};
+    ReplacementWeights w;
+    w.alpha = 0.5f + static_cast<float>(rng() % 100) / 50.f;
+    for (int j = 0; j < p.joint_count; ++j) {
+      confident[static_cast<std::size_t>(j)] = rng() % 5 != 0;
+      w.w_dist[static_cast<std::size_t>(j)] = static_cast<float>(rng() % 4);
+    }
+    h.prepare(p, confident, w);
+    float cost = 0.f;
+    const int slot = h.nearest(std::numeric_limits<float>::infinity(), cost);
+    REQUIRE(slot >= 0);
+    double best = std::numeric_limits<double>::infinity();
+    for (const auto& e : held) best = std::min(best, reference_cost(s.db, p, s.motion.frames[static_cast<std::size_t>(e.second)], confident, w));
+    // the slot holds one of the entries, and its cost is the reference minimum
+    bool found = false;
+    for (const auto& e : held)
+      if (e.first == h.frame(slot)) {
+        found = true;
+        const Pose& got = s.motion.frames[static_cast<std::size_t>(e.second)];
+        CHECK(reference_cost(s.db, p, got, confident, w) == Approx(best).margin(1e-4).epsilon(1e-4));
+        for (int j = 0; j < got.joint_count; ++j)
+          CHECK(h.rotations(slot)[j] == got.local_rotations[static_cast<std::size_t>(j)]);
+      }
+    CHECK(found);
+    CHECK(cost == Approx(best).margin(1e-4).epsilon(1e-4));
+    // the cost of a database row in the same metric
+    const int sample = static_cast<int>(rng() % static_cast<unsigned>(s.db.sample_count()));
+    Pose sp(s.db.joint_count());
+    for (int j = 0; j < sp.joint_count; ++j) sp.local_rotations[static_cast<std::size_t>(j)] = s.db.sample_rotations(sample)[j];
+    CHECK(h.cost(s.db.feature_row(sample)) == Approx(reference_cost(s.db, p, sp, confident, w)).margin(1e-4).epsilon(1e-4));
+    // a bound at the minimum: nothing strictly below it
+    float none = 0.f;
+    CHECK(h.nearest(cost, none) == -1);
+    ++queries;
+  }
+  CHECK(queries > 300);
+}
+
+TEST_CASE("StreamHistory: the feature does not depend on the quaternions' signs; reset and capacity 0", "[stream_history]") {
+  const Setup& s = setup();
+  const Pose& p = s.motion.frames[10];
+  Pose negated = p;
+  for (int j = 0; j < negated.joint_count; ++j) {
+    glm::quat& q = negated.local_rotations[static_cast<std::size_t>(j)];
+    q = math::quat_wxyz(-q.w, -q.x, -q.y, -q.z);
+  }
+  std::array<bool, kMaxJoints> all{};
+  all.fill(true);
+  StreamHistory h(s.db, 4);
+  h.push(s.motion.frames[40], 0);
+  h.push(negated, 1);
+  h.prepare(p, all, ReplacementWeights{});
+  float cost = 1.f;
+  const int slot = h.nearest(std::numeric_limits<float>::infinity(), cost);
+  REQUIRE(slot >= 0);
+  CHECK(h.frame(slot) == 1);
+  CHECK(cost == Approx(0.0).margin(1e-5));
+
+  h.reset();
+  CHECK(h.size() == 0);
+  CHECK(h.nearest(std::numeric_limits<float>::infinity(), cost) == -1);
+
+  StreamHistory none(s.db, 0);
+  none.push(p, 0);
+  CHECK(none.size() == 0);
+  none.prepare(p, all, ReplacementWeights{});
+  CHECK(none.nearest(std::numeric_limits<float>::infinity(), cost) == -1);
+}
+
+TEST_CASE("StreamHistory: push, forget, prepare and search allocate nothing", "[stream_history]") {
+  const Setup& s = setup();
+  StreamHistory h(s.db, 64);
+  std::array<bool, kMaxJoints> confident{};
+  confident.fill(true);
+  confident[5] = false;
+  long allocations = 0;
+  int found = 0;
+  {
+    test_support::AllocationScope scope;
+    for (int f = 0; f < 200; ++f) {
+      h.push(s.motion.frames[static_cast<std::size_t>(f)], f);
+      if (f % 17 == 0) h.forget_since(f - 3);
+      h.prepare(s.motion.frames[static_cast<std::size_t>(f + 1)], confident, ReplacementWeights{});
+      float cost = 0.f;
+      found += h.nearest(std::numeric_limits<float>::infinity(), cost) >= 0;
+    }
+    allocations = scope.count();
+  }
+  CHECK(allocations == 0);
+  CHECK(found > 150);
+}
