@@ -235,6 +235,7 @@ enum Method : int {
   kNearest,
   kOurs,
   kOursBeta0,
+  kOursNoHistory,
   kOursLearned,
   kNoSensor,
   kNoContinuity,
@@ -259,6 +260,7 @@ constexpr std::array<MethodInfo, kMethodCount> kMethods = {{
     {"nearest_pose", "full-pose nearest neighbour", "#8c564b", false},
     {"ours", "posegraft", "#2ca02c", true},
     {"ours_beta0", "posegraft, beta = 0", "#17becf", true},
+    {"ours_no_history", "posegraft, database only (no stream history)", "#c49c94", true},
     {"ours_learned", "posegraft, limits learned from the database", "#ffbb78", true},
     {"no_sensor", "posegraft without sensor cue", "#e377c2", true},
     {"no_continuity", "posegraft without continuity cue", "#1f77b4", true},
@@ -268,7 +270,7 @@ constexpr std::array<MethodInfo, kMethodCount> kMethods = {{
 }};
 
 /// The methods drawn in the bar chart and compared in the acceptance check.
-constexpr std::array<int, 7> kMainMethods = {kRaw, kHoldLast, kHolt, kOneEuro, kNearest, kOurs, kOursBeta0};
+constexpr std::array<int, 8> kMainMethods = {kRaw, kHoldLast, kHolt, kOneEuro, kNearest, kOurs, kOursBeta0, kOursNoHistory};
 /// Methods whose error over time is plotted.
 constexpr std::array<int, 5> kPlotMethods = {kRaw, kHoldLast, kHolt, kOneEuro, kOurs};
 
@@ -277,6 +279,7 @@ PipelineConfig pipeline_config(int m, long long search_work_limit) {
   c.search_work_limit = search_work_limit;
   switch (m) {
     case kOursBeta0: c.weights.beta = 0.f; break;
+    case kOursNoHistory: c.history_frames = 0; break;  // the paper's method: the database alone
     case kNoSensor: c.confidence.inferred_is_low = false; c.confidence.sensor_confidence_min = 0.f; break;
     case kNoContinuity: c.confidence.continuity_enabled = false; break;
     case kWithRange: c.confidence.range_of_motion_enabled = true; break;  // off in PipelineConfig's default

@@ -30,7 +30,7 @@ const char* const kUsage =
     "                        [--input-format bvh|kinect2-csv]\n"
     "                        [--labels LABELS.csv] [--limits LIMITS.txt] [--top-k K] [--alpha A] [--beta B]\n"
     "                        [--crossfade SECONDS] [--fade-in SECONDS] [--noisy-smoothing SECONDS] [--search-work-limit N]\n"
-    "                        [--history-frames N] [--no-undo-leg-swap] [--no-mirror] [--html PLAYER.html] [--quiet]\n";
+    "                        [--history-frames N] [--noisy-history-weight W] [--no-undo-leg-swap] [--no-mirror] [--html PLAYER.html] [--quiet]\n";
 
 struct Options {
   std::string database, input, states, output, labels, limits, html;
@@ -43,6 +43,7 @@ struct Options {
   float noisy_smoothing_s = PipelineConfig{}.noisy_smoothing_s;
   long long search_work_limit = 0;  // PipelineConfig::search_work_limit (0 = exact)
   int history_frames = PipelineConfig{}.history_frames;
+  float noisy_history_weight = PipelineConfig{}.noisy_history_weight;
   bool mirror = true;
   bool undo_leg_swap = PipelineConfig{}.undo_leg_swap;
   bool quiet = false;
@@ -97,6 +98,11 @@ Options parse_options(int argc, char** argv) {
       const double n = parse_number(a, value());
       if (n < 0 || n > 1e7 || n != std::floor(n)) throw UsageError{"--history-frames: expected an integer in 0..10000000 (0 = the database alone)"};
       o.history_frames = static_cast<int>(n);
+    }
+    else if (a == "--noisy-history-weight") {
+      const double v = parse_number(a, value());
+      if (v < 0 || v > 1) throw UsageError{"--noisy-history-weight: expected a number in 0..1"};
+      o.noisy_history_weight = static_cast<float>(v);
     }
     else if (a == "--no-mirror") o.mirror = false;
     else if (a == "--no-undo-leg-swap") o.undo_leg_swap = false;
@@ -215,6 +221,7 @@ int run(const Options& o) {
   config.noisy_smoothing_s = o.noisy_smoothing_s;
   config.undo_leg_swap = o.undo_leg_swap;
   config.history_frames = o.history_frames;
+  config.noisy_history_weight = o.noisy_history_weight;
   config.search_work_limit = o.search_work_limit;
   Pipeline<> pipeline(database, std::move(limits), config);
 

@@ -122,9 +122,9 @@ TEST_CASE("Injected faults are repaired to at most 40% of the raw error", "[pipe
   WARN("faulty frames: " << faulty_frames << ", raw " << raw_mm << " mm, repaired " << ours_mm
                          << " mm (" << 100.0 * ours_mm / raw_mm << "%); clean frames: " << clean_frames << ", changed "
                          << clean_mm << " mm");
-  // Issue 5's goal is ours <= 40% of raw; measured here: 48% (docs/pipeline.md). The
+  // Issue 5's goal is ours <= 40% of raw; measured here: 46% (docs/pipeline.md). The
   // goal is NOT met; this bound guards the measured figure against regressions.
-  CHECK(ours_mm <= 0.50 * raw_mm);
+  CHECK(ours_mm <= 0.49 * raw_mm);
   CHECK(clean_mm <= 5.0);
 }
 
@@ -198,6 +198,16 @@ TEST_CASE("A joint that is only noisy is replaced by its own low-passed measurem
   CHECK(noisy > 0);
   CHECK(r.default_mm < 0.9 * r.other_mm);
   CHECK(r.default_mm < r.raw_mm);
+
+  // The low-passed measurement alone (noisy_history_weight = 0) against the default, which
+  // moves it half-way towards the stream's own best-matching earlier frame.
+  REQUIRE(PipelineConfig().noisy_history_weight > 0.f);
+  PipelineConfig alone;
+  alone.noisy_history_weight = 0.f;
+  const OneFaultRun h = run_one_fault(eval::FaultType::jitter_burst, 11, {"06_15", "13_30", "09_12"}, alone,
+                                      [](bool, const PipelineOutput&, const PipelineOutput&, const Frame&) {});
+  WARN("jitter bursts: low-passed measurement alone " << h.other_mm << " mm, with the history " << h.default_mm << " mm");
+  CHECK(h.default_mm < h.other_mm);
 }
 
 TEST_CASE("Swapped legs are exchanged back instead of replaced from the database", "[pipeline]") {

@@ -349,6 +349,7 @@ TEST_CASE("posegraft-repair rejects bad input with one clear line and no output"
       {"bad --noisy-smoothing", w.base() + out_arg + " --noisy-smoothing -1", "", "", 2, {"--noisy-smoothing"}},
       {"bad --history-frames", w.base() + out_arg + " --history-frames -1", "", "", 2, {"--history-frames"}},
       {"fractional --history-frames", w.base() + out_arg + " --history-frames 1.5", "", "", 2, {"--history-frames"}},
+      {"bad --noisy-history-weight", w.base() + out_arg + " --noisy-history-weight 1.5", "", "", 2, {"--noisy-history-weight"}},
   };
   for (const Case& c : cases) {
     INFO(c.what);

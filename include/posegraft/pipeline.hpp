@@ -99,6 +99,13 @@ struct PipelineConfig {
   /// noise around the motion averages out, while a database pose of other people does
   /// not know this person's motion. 0 = off (the database, as for every other low joint).
   float noisy_smoothing_s = 0.1f;
+  /// Share of the stream's history in a noisy joint's estimate: the low-passed measurement
+  /// slerped this far towards the rotation of the best history frame (history_frames),
+  /// two estimates of the same rotation with independent errors, trusted equally.
+  /// Measured (docs/pipeline.md): jitter-burst error 0 / 0.25 / 0.5 / 0.75 = 11.8 / 10.9 /
+  /// 10.6 / 10.9 mm (CMU rig), 23.8 / 23.2 / 23.2 / 23.7 mm (Kinect v2 layout). 0 = the
+  /// low-passed measurement alone.
+  float noisy_history_weight = 0.5f;
   /// When both thighs are low, also try the legs with their labels exchanged
   /// (exchange_legs: what a tracker that swapped the legs did, undone). The exchanged
   /// legs are taken -- as the legs' replacement, fading in over crossfade_s -- when they
@@ -209,6 +216,7 @@ class Pipeline {
   // Joints whose replacement is an estimate from their own measurement (held in
   // query_input_): the low-passed value of a noisy joint, or the legs exchanged back.
   std::array<bool, kMaxJoints> own_{};
+  std::array<bool, kMaxJoints> smoothed_own_{};  // own_ and the estimate is the low-passed measurement
   // PipelineConfig::undo_leg_swap: the legs (setup) and the exchanged pose with its FK.
   LegPair legs_;
   Pose exchanged_;
@@ -391,10 +399,11 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   // low-passed, swapped legs exchanged back.
   query_input_ = clean_.pose;
   own_.fill(false);
+  smoothed_own_.fill(false);
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     if (config_.noisy_smoothing_s > 0.f && smoothed_valid_[ju] && out_.labels.noisy[ju]) {
-      own_[ju] = true;
+      own_[ju] = smoothed_own_[ju] = true;
       query_input_.local_rotations[ju] = smoothed_.local_rotations[ju];
     }
   }
@@ -403,23 +412,25 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
     for (const std::vector<int>* side : {&legs_.a, &legs_.b})
       for (int j : *side) {
         own_[static_cast<std::size_t>(j)] = true;
+        smoothed_own_[static_cast<std::size_t>(j)] = false;
         query_input_.local_rotations[static_cast<std::size_t>(j)] = exchanged_.local_rotations[static_cast<std::size_t>(j)];
       }
 
   // 2. Eq. 1 with the confident joints and the previous output. A joint with an estimate
   // of its own is replaced by that estimate, and Eq. 1 takes the estimate as a measured
   // joint: the database is searched only for the joints left without one.
-  bool any_own = false, needs_database = false;
+  bool any_own = false, any_smoothed = false, needs_database = false;
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     const bool confident = valid_[ju] && out_.labels.label[ju] == Label::confident;
     if (confident && own_[ju]) {  // a confident joint keeps its measurement
-      own_[ju] = false;
+      own_[ju] = smoothed_own_[ju] = false;
       query_input_.local_rotations[ju] = clean_.pose.local_rotations[ju];
     }
     query_.confident[ju] = confident || own_[ju];
     replace_[ju] = !confident;
     any_own = any_own || own_[ju];
+    any_smoothed = any_smoothed || smoothed_own_[ju];
     needs_database = needs_database || (!confident && !own_[ju]);
   }
   query_.input = &query_input_;
@@ -441,15 +452,17 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
         for (int i = 0; i < candidate_count; ++i)
           candidates_[static_cast<std::size_t>(i)].local_rotations[static_cast<std::size_t>(j)] = query_input_.local_rotations[static_cast<std::size_t>(j)];
   }
-  if (needs_database && history_.size() > 0) {
-    out_.from_history = take_history(candidate_count > 0);
-    if (out_.from_history && candidate_count == 0) candidate_count = 1;
-  }
-  if (candidate_count == 0 && any_own) {
-    // Every replaced joint has its own estimate: one candidate, no search.
+  const bool database_match = candidate_count > 0;
+  if (candidate_count == 0 && (any_own || needs_database)) {
+    // No database candidate (every replaced joint has its own estimate, or the database
+    // is empty): candidate 0 starts as the measurement with the own estimates in place.
     candidates_[0] = query_input_;
     candidate_ptr_[0] = &candidates_[0];
-    candidate_count = 1;
+    if (any_own) candidate_count = 1;
+  }
+  if (history_.size() > 0 && (needs_database || (any_smoothed && config_.noisy_history_weight > 0.f))) {
+    out_.from_history = take_history(database_match);
+    if (out_.from_history) candidate_count = std::max(candidate_count, 1);
   }
 
   // 3. Integration into the output pose.
@@ -477,21 +490,28 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
 template <class Components>
 bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
   history_.prepare(query_input_, query_.confident, config_.weights);
-  const float bound = have_database_match ? history_.cost(database_->feature_row(result_.matches[0].sample))
-                                          : std::numeric_limits<float>::infinity();
   float cost = 0.f;
-  const int slot = history_.nearest(bound, cost);
+  const int slot = history_.nearest(std::numeric_limits<float>::infinity(), cost);
   if (slot < 0) return false;
+  // The history's frame is used only when it matches the trusted joints more closely than
+  // the database's best sample (when the database was searched).
+  const bool beats_database = !have_database_match || cost < history_.cost(database_->feature_row(result_.matches[0].sample));
+  if (!beats_database) return false;
+  const float share = config_.noisy_history_weight;
   Pose& candidate = candidates_[0];
-  if (!have_database_match) {
-    candidate = query_input_;  // measured and own estimates in place
-    candidate_ptr_[0] = &candidate;
-  }
   const glm::quat* q = history_.rotations(slot);
   const Pose& facing = have_previous_ ? previous_output_ : clean_.pose;
+  bool used = false;
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
-    if (!replace_[ju] || own_[ju]) continue;
+    if (!replace_[ju]) continue;
+    if (smoothed_own_[ju] && share > 0.f) {  // a noisy joint: its low-passed value towards the history's
+      candidate.local_rotations[ju] = math::slerp(candidate.local_rotations[ju], q[j], share);
+      used = true;
+      continue;
+    }
+    if (own_[ju]) continue;
+    used = true;
     if (j == 0) {  // as compose_match: the history's tilt under the heading shown
       const glm::quat h = PoseDatabase::heading(math::normalize_or_identity(facing.local_rotations[0]));
       const glm::quat tilt = PoseDatabase::database_root(math::normalize_or_identity(q[0]), database_->options().root);
@@ -500,7 +520,7 @@ bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
       candidate.local_rotations[ju] = q[j];
     }
   }
-  return true;
+  return used;
 }
 
 template <class Components>
