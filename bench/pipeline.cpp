@@ -20,9 +20,11 @@
 #include <posegraft/posegraft.hpp>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -52,7 +54,8 @@ int main(int argc, char** argv) try {
     else if (a == "--database") cache = argv[i + 1];
     else if (a == "--top-k") config.top_k = std::atoi(argv[i + 1]);
     else if (a == "--work-limit") config.search_work_limit = std::atoll(argv[i + 1]);
-    else throw Error("", 0, "unknown option " + a + " (options: --data DIR --repeat N --input NAME --database CACHE --top-k K --work-limit W)");
+    else if (a == "--history-frames") config.history_frames = std::atoi(argv[i + 1]);
+    else throw Error("", 0, "unknown option " + a + " (options: --data DIR --repeat N --input NAME --database CACHE --top-k K --work-limit W --history-frames N)");
   }
   std::vector<std::string> files;
   for (const auto& e : fs::directory_iterator(dir))
@@ -136,6 +139,36 @@ int main(int argc, char** argv) try {
   std::printf("{\"method\":\"confidence_only\",\"poses\":%d,\"median_us\":%.2f,\"p99_us\":%.2f}\n", database.sample_count(),
               bm, bp99);
   std::printf("pipeline / confidence stage alone: %.1fx (median), %.1fx (p99)\n", m / bm, p99 / bp99);
+
+  // The stream-history search alone (PipelineConfig::history_frames), its ring full: the
+  // input's frames pushed cyclically, then per input frame one prepare + nearest with 4
+  // joints not confident (a search over every entry), against one database row distance
+  // per entry as the baseline (the same kernel without the ring's bookkeeping).
+  if (config.history_frames > 0) {
+    StreamHistory history(database, config.history_frames);
+    for (long long k = 0; history.size() < history.capacity(); ++k)
+      history.push(input.frames[static_cast<std::size_t>(k) % input.frames.size()].pose, k);
+    std::array<bool, kMaxJoints> confident{};
+    for (int j = 0; j < layout.joint_count(); ++j) confident[static_cast<std::size_t>(j)] = j % 6 != 5;
+    std::vector<double> hist, rows;
+    volatile float sink = 0.f;
+    for (int r = 0; r < repeat; ++r)
+      for (const Frame& f : input.frames) {
+        const auto t0 = Clock::now();
+        history.prepare(f.pose, confident, config.weights);
+        float cost = 0.f;
+        sink = sink + static_cast<float>(history.nearest(std::numeric_limits<float>::infinity(), cost));
+        const auto t1 = Clock::now();
+        for (int s = 0; s < history.capacity(); ++s) sink = sink + history.cost(database.feature_row(s % database.sample_count()));
+        const auto t2 = Clock::now();
+        hist.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+        rows.push_back(std::chrono::duration<double, std::micro>(t2 - t1).count());
+      }
+    std::printf("{\"method\":\"history_search\",\"entries\":%d,\"median_us\":%.2f,\"p99_us\":%.2f}\n", history.size(),
+                percentile(hist, 0.5), percentile(hist, 0.99));
+    std::printf("{\"method\":\"row_distances\",\"rows\":%d,\"median_us\":%.2f,\"p99_us\":%.2f}\n", history.capacity(),
+                percentile(rows, 0.5), percentile(rows, 0.99));
+  }
   return 0;
 } catch (const std::exception& e) {
   std::fprintf(stderr, "posegraft-bench-pipeline: %s\n", e.what());
