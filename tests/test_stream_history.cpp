@@ -10,6 +10,7 @@
 
 #include <catch2/catch.hpp>
 
+#include <cmath>
 #include <deque>
 #include <limits>
 #include <random>
@@ -59,25 +60,46 @@ double reference_cost(const PoseDatabase& db, const Pose& a, const Pose& b, cons
 }  // namespace
 
 TEST_CASE("StreamHistory finds the brute-force argmin over exactly the frames it holds", "[stream_history]") {
+  // Entries with random trust masks, some trust taken back later (distrust_since), queries
+  // with random confident and needed sets: the answer is the reference argmin over the
+  // entries that trusted every matched joint and every needed joint some entry trusted.
   const Setup& s = setup();
   const int n = s.motion.frame_count();
   REQUIRE(n > 150);
   const int capacity = 40;
   StreamHistory h(s.db, capacity);
   CHECK(h.capacity() == capacity);
-  std::deque<std::pair<long long, int>> held;  // (frame index, motion frame) as pushed, oldest first
+  struct Held {
+    long long frame;
+    int source;
+    StreamHistory::Mask trusted;
+  };
+  std::deque<Held> held;  // as pushed, oldest first
   std::mt19937 rng(7);
   long long frame = 0;
   int queries = 0;
   for (int step = 0; step < 400; ++step) {
     const int source = static_cast<int>(rng() % static_cast<unsigned>(n));
-    if (rng() % 9 == 0) {  // a joint turned low: forget the last few frames
+    const int joints = s.motion.skeleton.joint_count();
+    const unsigned what = rng() % 12;
+    if (what == 0) {  // forget the last few frames
       const long long since = frame - static_cast<long long>(rng() % 8);
       h.forget_since(since);
-      while (!held.empty() && held.back().first >= since) held.pop_back();
+      while (!held.empty() && held.back().frame >= since) held.pop_back();
+    } else if (what == 1) {  // a joint turned low: its trust in the last few frames taken back
+      const long long since = frame - static_cast<long long>(rng() % 8);
+      StreamHistory::Mask turned;
+      turned.set(rng() % static_cast<unsigned>(joints));
+      h.distrust_since(since, turned);
+      for (Held& e : held)
+        if (e.frame >= since) e.trusted &= ~turned;
     } else {
-      h.push(s.motion.frames[static_cast<std::size_t>(source)], frame);
-      held.emplace_back(frame, source);
+      StreamHistory::Mask trusted;
+      trusted.set();
+      if (rng() % 3 == 0)
+        for (int k = 0; k < 3; ++k) trusted.reset(rng() % static_cast<unsigned>(joints));
+      h.push(s.motion.frames[static_cast<std::size_t>(source)], frame, trusted);
+      held.push_back({frame, source, trusted});
       if (static_cast<int>(held.size()) > capacity) held.pop_front();
     }
     frame += 1 + static_cast<long long>(rng() % 2);
@@ -87,24 +109,39 @@ TEST_CASE("StreamHistory finds the brute-force argmin over exactly the frames it
     // A query: another real pose, a random confident set, random per-joint weights.
     const Pose& p = s.motion.frames[static_cast<std::size_t>(rng() % static_cast<unsigned>(n))];
     std::array<bool, kMaxJoints> confident{};
+    StreamHistory::Mask needed, matched, ever;
     ReplacementWeights w;
     w.alpha = 0.5f + static_cast<float>(rng() % 100) / 50.f;
     for (int j = 0; j < p.joint_count; ++j) {
-      confident[static_cast<std::size_t>(j)] = rng() % 5 != 0;
-      w.w_dist[static_cast<std::size_t>(j)] = static_cast<float>(rng() % 4);
+      const auto ju = static_cast<std::size_t>(j);
+      confident[ju] = rng() % 5 != 0;
+      if (!confident[ju] && rng() % 2 == 0) needed.set(ju);
+      w.w_dist[ju] = static_cast<float>(rng() % 4);
+      if (confident[ju] && w.w_dist[ju] > 0.f && s.db.feature_block(j) >= 0) matched.set(ju);
     }
-    h.prepare(p, confident, w);
+    for (const Held& e : held) ever |= e.trusted;
+    CHECK(h.ever_trusted() == ever);
+    const StreamHistory::Mask required = matched | (needed & ever);
+    h.prepare(p, confident, w, needed);
     float cost = 0.f;
     const int slot = h.nearest(std::numeric_limits<float>::infinity(), cost);
-    REQUIRE(slot >= 0);
     double best = std::numeric_limits<double>::infinity();
-    for (const auto& e : held) best = std::min(best, reference_cost(s.db, p, s.motion.frames[static_cast<std::size_t>(e.second)], confident, w));
+    for (const Held& e : held)
+      if ((e.trusted & required) == required)
+        best = std::min(best, reference_cost(s.db, p, s.motion.frames[static_cast<std::size_t>(e.source)], confident, w));
+    if (!std::isfinite(best)) {  // no entry trusted what the query needs
+      CHECK(slot == -1);
+      continue;
+    }
+    REQUIRE(slot >= 0);
+    CHECK((h.trusted(slot) & required) == required);
     // the slot holds one of the entries, and its cost is the reference minimum
     bool found = false;
-    for (const auto& e : held)
-      if (e.first == h.frame(slot)) {
+    for (const Held& e : held)
+      if (e.frame == h.frame(slot)) {
         found = true;
-        const Pose& got = s.motion.frames[static_cast<std::size_t>(e.second)];
+        CHECK(h.trusted(slot) == e.trusted);
+        const Pose& got = s.motion.frames[static_cast<std::size_t>(e.source)];
         CHECK(reference_cost(s.db, p, got, confident, w) == Approx(best).margin(1e-4).epsilon(1e-4));
         for (int j = 0; j < got.joint_count; ++j)
           CHECK(h.rotations(slot)[j] == got.local_rotations[static_cast<std::size_t>(j)]);
@@ -121,7 +158,7 @@ TEST_CASE("StreamHistory finds the brute-force argmin over exactly the frames it
     CHECK(h.nearest(cost, none) == -1);
     ++queries;
   }
-  CHECK(queries > 300);
+  CHECK(queries > 200);
 }
 
 TEST_CASE("StreamHistory: the feature does not depend on the quaternions' signs; reset and capacity 0", "[stream_history]") {

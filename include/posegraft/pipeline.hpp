@@ -20,7 +20,8 @@
 //      fallbacks for the Integrator's self-penetration check. When a frame of the
 //      stream's own history (stream_history.hpp: the last frames in which every joint
 //      was trusted) matches the confident joints more closely than the best database
-//      sample, its rotations are the replacement instead.
+//      sample, its rotations are the replacement instead, and noisy joints' low-passed
+//      values move half-way towards them.
 //   5. The Integrator cross-fades, smooths, clamps into the LimitTable and keeps
 //      every confident joint exactly as measured (integrator.hpp).
 //
@@ -145,8 +146,9 @@ struct PipelineOutput {
   /// true when this frame's legs are the measured legs with their labels exchanged back
   /// (PipelineConfig::undo_leg_swap).
   bool legs_exchanged = false;
-  /// The replacement of this frame came from the stream's own history, not the database
-  /// (PipelineConfig::history_frames); matches[] still lists the database's matches.
+  /// (Part of) this frame's replacement came from the stream's own history, not the
+  /// database (PipelineConfig::history_frames: the joints left for the database, and the
+  /// noisy joints' share noisy_history_weight); matches[] still lists the database's matches.
   bool from_history = false;
 };
 
@@ -183,8 +185,9 @@ class Pipeline {
   void compose_match(int sample, const Pose& facing, Pose& out) const noexcept;
   void blend_candidates(const Pose& facing) noexcept;
   bool try_leg_exchange() noexcept;
-  /// PipelineConfig::history_frames: puts the best history frame's rotations into
-  /// candidate 0 when it beats the database's best match (or there is none).
+  /// PipelineConfig::history_frames: when the best history frame beats the database's best
+  /// match (or there is none), puts its rotations into candidate 0 for the joints left for
+  /// the database and moves the noisy joints' estimates towards it. True when it did.
   bool take_history(bool have_database_match) noexcept;
   void update_history() noexcept;
 
@@ -489,10 +492,17 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
 
 template <class Components>
 bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
-  history_.prepare(query_input_, query_.confident, config_.weights);
+  StreamHistory::Mask needed;  // the joints left for the database
+  for (int j = 0; j < joint_count_; ++j)
+    if (replace_[static_cast<std::size_t>(j)] && !own_[static_cast<std::size_t>(j)]) needed.set(static_cast<std::size_t>(j));
+  history_.prepare(query_input_, query_.confident, config_.weights, needed);
   float cost = 0.f;
   const int slot = history_.nearest(std::numeric_limits<float>::infinity(), cost);
   if (slot < 0) return false;
+  // A needed joint that no held entry trusted comes from the database; without a database
+  // match the history serves only when it has every needed joint.
+  const StreamHistory::Mask& trusted = history_.trusted(slot);
+  if (!have_database_match && (needed & trusted) != needed) return false;
   // The history's frame is used only when it matches the trusted joints more closely than
   // the database's best sample (when the database was searched).
   const bool beats_database = !have_database_match || cost < history_.cost(database_->feature_row(result_.matches[0].sample));
@@ -505,6 +515,7 @@ bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     if (!replace_[ju]) continue;
+    if (!trusted.test(ju)) continue;
     if (smoothed_own_[ju] && share > 0.f) {  // a noisy joint: its low-passed value towards the history's
       candidate.local_rotations[ju] = math::slerp(candidate.local_rotations[ju], q[j], share);
       used = true;
@@ -526,16 +537,16 @@ bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
 template <class Components>
 void Pipeline<Components>::update_history() noexcept {
   if (history_.capacity() == 0) return;
-  bool whole = true, turned = false;
+  StreamHistory::Mask trusted, turned;
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     const bool untrusted = !valid_[ju] || out_.labels.label[ju] != Label::confident;
-    turned = turned || (untrusted && !was_untrusted_[ju]);
+    if (untrusted && !was_untrusted_[ju]) turned.set(ju);
     was_untrusted_[ju] = untrusted;
-    whole = whole && !untrusted;
+    if (!untrusted) trusted.set(ju);
   }
-  if (turned) history_.forget_since(frame_index_ - config_.confidence.frozen_frames);
-  if (whole) history_.push(clean_.pose, frame_index_);
+  if (turned.any()) history_.distrust_since(frame_index_ - config_.confidence.frozen_frames, turned);
+  if (trusted.any()) history_.push(clean_.pose, frame_index_, trusted);
   ++frame_index_;
 }
 

@@ -16,11 +16,13 @@
 // database replacement close to the previous output held the history's answer near the
 // value shown at the fault's onset (faulty-frame error 50 % vs 48 % of raw).
 //
-// Only whole frames enter (every joint valid and confident: a frame with an own estimate,
-// a replacement or a missing joint does not), and a fault is usually seen a few frames
-// after it began (a frozen joint after `ConfidenceConfig::frozen_frames` exact repeats,
-// a jitter burst after two velocity reversals), so `forget_since(frame)` drops the newest
-// entries when a joint turns low: the Pipeline forgets the last frozen_frames frames.
+// Every frame enters with the joints that were trusted in it (valid and confident: a joint
+// with an own estimate, a replacement or a missing joint is not), and only trusted joints
+// are matched or taken. A fault is usually seen a few frames after it began (a frozen
+// joint after `ConfidenceConfig::frozen_frames` exact repeats, a jitter burst after two
+// velocity reversals), so `distrust_since(frame, joints)` takes the trust of joints that
+// turn low back from the newest entries: the Pipeline does so for the last frozen_frames
+// frames.
 //
 // Cost: one weighted distance per entry (the database's SIMD kernel with early exit),
 // e.g. 900 entries x 144 floats, a few microseconds; nothing is searched when the
@@ -39,6 +41,7 @@
 #include "posegraft/replacement_solver.hpp"
 
 #include <array>
+#include <bitset>
 #include <cstddef>
 #include <limits>
 #include <vector>
@@ -62,17 +65,32 @@ class StreamHistory {
   /// Entries held (<= capacity()).
   int size() const noexcept { return size_; }
 
+  /// Per joint: was it trusted in an entry's frame.
+  using Mask = std::bitset<static_cast<std::size_t>(kMaxJoints)>;
+
   /// Appends `pose` (local rotations of the database's skeleton) as the frame with index
-  /// `frame`; frame indices must increase. When full, the oldest entry is overwritten.
-  void push(const Pose& pose, long long frame) noexcept;
+  /// `frame`, with the joints that were trusted in it; frame indices must increase. When
+  /// full, the oldest entry is overwritten. Joints not trusted are never matched and never
+  /// taken from the entry.
+  void push(const Pose& pose, long long frame, const Mask& trusted) noexcept;
+  /// The same with every joint trusted.
+  void push(const Pose& pose, long long frame) noexcept { push(pose, frame, Mask().set()); }
 
   /// Drops the newest entries whose frame index is >= `frame`.
   void forget_since(long long frame) noexcept;
+  /// Marks `joints` as not trusted in the newest entries whose frame index is >= `frame`.
+  void distrust_since(long long frame, const Mask& joints) noexcept;
 
   /// Sets the query: targets p^c of the joints with confident[j] (their rotation in
-  /// `input`) weighted alpha * w_dist[j]; every other joint weight 0.
+  /// `input`) weighted alpha * w_dist[j]; every other joint weight 0. Only entries that
+  /// trusted every feature joint with a non-zero weight are searched, and every joint of
+  /// `needed` (the joints the caller wants from the entry) that some held entry trusted;
+  /// a needed joint that no held entry trusted does not restrict the search.
   void prepare(const Pose& input, const std::array<bool, kMaxJoints>& confident,
-               const ReplacementWeights& weights) noexcept;
+               const ReplacementWeights& weights, const Mask& needed = Mask()) noexcept;
+
+  /// Joints trusted in at least one held entry.
+  Mask ever_trusted() const noexcept;
 
   /// The prepared query's cost of a feature row in the database's layout (e.g.
   /// database.feature_row(sample)), for comparison with nearest().
@@ -92,6 +110,8 @@ class StreamHistory {
   }
   /// Frame index the entry in `slot` was pushed with.
   long long frame(int slot) const noexcept { return frames_[static_cast<std::size_t>(slot)]; }
+  /// Joints trusted in the entry in `slot`.
+  const Mask& trusted(int slot) const noexcept { return masks_[static_cast<std::size_t>(slot)]; }
 
   int joint_count() const noexcept { return joint_count_; }
 
@@ -105,7 +125,9 @@ class StreamHistory {
   detail::aligned_vector<float> rows_;
   std::vector<glm::quat> rotations_;
   std::vector<long long> frames_;
+  std::vector<Mask> masks_;
   detail::aligned_vector<float> target_, weight_;
+  Mask required_;  // the prepared query's matched joints
 };
 
 // ---------------------------------------------------------------------------
@@ -120,10 +142,11 @@ inline StreamHistory::StreamHistory(const PoseDatabase& database, int capacity)
       rows_(static_cast<std::size_t>(capacity_) * static_cast<std::size_t>(stride_), 0.f),
       rotations_(static_cast<std::size_t>(capacity_) * static_cast<std::size_t>(joint_count_), math::identity()),
       frames_(static_cast<std::size_t>(capacity_), 0),
+      masks_(static_cast<std::size_t>(capacity_)),
       target_(static_cast<std::size_t>(stride_), 0.f),
       weight_(static_cast<std::size_t>(stride_), 0.f) {}
 
-inline void StreamHistory::push(const Pose& pose, long long frame) noexcept {
+inline void StreamHistory::push(const Pose& pose, long long frame, const Mask& trusted) noexcept {
   if (capacity_ == 0) return;
   POSEGRAFT_ASSERT(pose.joint_count == joint_count_, "StreamHistory::push: pose and database joint counts differ");
   const auto slot = static_cast<std::size_t>(next_);
@@ -138,6 +161,7 @@ inline void StreamHistory::push(const Pose& pose, long long frame) noexcept {
   glm::quat* r = rotations_.data() + slot * static_cast<std::size_t>(joint_count_);
   for (int j = 0; j < joint_count_; ++j) r[j] = pose.local_rotations[static_cast<std::size_t>(j)];
   frames_[slot] = frame;
+  masks_[slot] = trusted;
   next_ = next_ + 1 == capacity_ ? 0 : next_ + 1;
   if (size_ < capacity_) ++size_;
 }
@@ -151,17 +175,36 @@ inline void StreamHistory::forget_since(long long frame) noexcept {
   }
 }
 
+inline void StreamHistory::distrust_since(long long frame, const Mask& joints) noexcept {
+  for (int i = 0, s = next_; i < size_; ++i) {
+    s = s == 0 ? capacity_ - 1 : s - 1;  // newest first
+    if (frames_[static_cast<std::size_t>(s)] < frame) break;
+    masks_[static_cast<std::size_t>(s)] &= ~joints;
+  }
+}
+
+inline StreamHistory::Mask StreamHistory::ever_trusted() const noexcept {
+  Mask any;
+  for (int i = 0, s = next_; i < size_; ++i) {  // the held slots, newest first
+    s = s == 0 ? capacity_ - 1 : s - 1;
+    any |= masks_[static_cast<std::size_t>(s)];
+  }
+  return any;
+}
+
 inline void StreamHistory::prepare(const Pose& input, const std::array<bool, kMaxJoints>& confident,
-                                   const ReplacementWeights& weights) noexcept {
+                                   const ReplacementWeights& weights, const Mask& needed) noexcept {
   if (!db_) return;
   std::fill(target_.begin(), target_.end(), 0.f);
   std::fill(weight_.begin(), weight_.end(), 0.f);
+  required_ = needed.any() ? needed & ever_trusted() : Mask();
   const RootHandling root = db_->options().root;
   for (int b = 0; b < db_->feature_joint_count(); ++b) {
     const int j = db_->feature_joint(b);
     const auto ju = static_cast<std::size_t>(j);
     const float w = weights.alpha * weights.w_dist[ju];
     if (!confident[ju] || !(w > 0.f)) continue;  // also rejects NaN weights
+    required_.set(ju);
     glm::quat q = math::normalize_or_identity(input.local_rotations[ju]);
     if (j == 0) q = PoseDatabase::database_root(q, root);
     const auto o = static_cast<std::size_t>(PoseDatabase::kFeatureFloatsPerJoint * b);
@@ -176,6 +219,7 @@ inline int StreamHistory::nearest(float bound, float& cost_out) const noexcept {
   // The entries are the `size_` slots before next_ (cyclically), oldest first.
   const int oldest = next_ - size_ >= 0 ? next_ - size_ : next_ - size_ + capacity_;
   for (int i = 0, s = oldest; i < size_; ++i, s = s + 1 == capacity_ ? 0 : s + 1) {
+    if ((masks_[static_cast<std::size_t>(s)] & required_) != required_) continue;
     const float* row = rows_.data() + static_cast<std::size_t>(s) * static_cast<std::size_t>(stride_);
     const float c = detail::weighted_distance(row, target_.data(), weight_.data(), stride_, best_cost);
     if (c < best_cost) {
