@@ -60,6 +60,13 @@ double parse_number(const std::string& option, const std::string& value) {
   return v;
 }
 
+/// A whole number in lo..hi; else "OPTION: expected EXPECTED".
+long long parse_integer(const std::string& option, const std::string& value, double lo, double hi, const std::string& expected) {
+  const double n = parse_number(option, value);
+  if (n < lo || n > hi || n != std::floor(n)) throw UsageError{option + ": expected " + expected};
+  return static_cast<long long>(n);
+}
+
 Options parse_options(int argc, char** argv) {
   Options o;
   for (int i = 1; i < argc; ++i) {
@@ -80,25 +87,15 @@ Options parse_options(int argc, char** argv) {
       if (o.input_format != "bvh" && o.input_format != "kinect2-csv")
         throw UsageError{"--input-format: expected 'bvh' or 'kinect2-csv', got '" + o.input_format + "'"};
     }
-    else if (a == "--top-k") {
-      const double k = parse_number(a, value());
-      if (k < 1 || k > kMaxTopK || k != static_cast<int>(k)) throw UsageError{"--top-k: expected an integer in 1.." + std::to_string(kMaxTopK)};
-      o.top_k = static_cast<int>(k);
-    } else if (a == "--alpha") o.alpha = static_cast<float>(parse_number(a, value()));
+    else if (a == "--top-k") o.top_k = static_cast<int>(parse_integer(a, value(), 1, kMaxTopK, "an integer in 1.." + std::to_string(kMaxTopK)));
+    else if (a == "--alpha") o.alpha = static_cast<float>(parse_number(a, value()));
     else if (a == "--beta") o.beta = static_cast<float>(parse_number(a, value()));
     else if (a == "--crossfade") o.crossfade_s = static_cast<float>(parse_number(a, value()));
     else if (a == "--fade-in") o.fade_in_s = static_cast<float>(parse_number(a, value()));
     else if (a == "--noisy-smoothing") o.noisy_smoothing_s = static_cast<float>(parse_number(a, value()));
-    else if (a == "--search-work-limit") {
-      const double n = parse_number(a, value());
-      if (n < 0 || n > 1e15 || n != std::floor(n)) throw UsageError{"--search-work-limit: expected an integer >= 0 (0 = exact search)"};
-      o.search_work_limit = static_cast<long long>(n);
-    }
-    else if (a == "--history-frames") {
-      const double n = parse_number(a, value());
-      if (n < 0 || n > 1e7 || n != std::floor(n)) throw UsageError{"--history-frames: expected an integer in 0..10000000 (0 = the database alone)"};
-      o.history_frames = static_cast<int>(n);
-    }
+    else if (a == "--search-work-limit") o.search_work_limit = parse_integer(a, value(), 0, 1e15, "an integer >= 0 (0 = exact search)");
+    else if (a == "--history-frames")
+      o.history_frames = static_cast<int>(parse_integer(a, value(), 0, 1e7, "an integer in 0..10000000 (0 = the database alone)"));
     else if (a == "--noisy-history-weight") {
       const double v = parse_number(a, value());
       if (v < 0 || v > 1) throw UsageError{"--noisy-history-weight: expected a number in 0..1"};

@@ -82,11 +82,7 @@ TEST_CASE("StreamHistory finds the brute-force argmin over exactly the frames it
     const int source = static_cast<int>(rng() % static_cast<unsigned>(n));
     const int joints = s.motion.skeleton.joint_count();
     const unsigned what = rng() % 12;
-    if (what == 0) {  // forget the last few frames
-      const long long since = frame - static_cast<long long>(rng() % 8);
-      h.forget_since(since);
-      while (!held.empty() && held.back().frame >= since) held.pop_back();
-    } else if (what == 1) {  // a joint turned low: its trust in the last few frames taken back
+    if (what < 2) {  // a joint turned low: its trust in the last few frames taken back
       const long long since = frame - static_cast<long long>(rng() % 8);
       StreamHistory::Mask turned;
       turned.set(rng() % static_cast<unsigned>(joints));
@@ -192,19 +188,21 @@ TEST_CASE("StreamHistory: the feature does not depend on the quaternions' signs;
   CHECK(none.nearest(std::numeric_limits<float>::infinity(), cost) == -1);
 }
 
-TEST_CASE("StreamHistory: push, forget, prepare and search allocate nothing", "[stream_history]") {
+TEST_CASE("StreamHistory: push, distrust, prepare and search allocate nothing", "[stream_history]") {
   const Setup& s = setup();
   StreamHistory h(s.db, 64);
   std::array<bool, kMaxJoints> confident{};
   confident.fill(true);
   confident[5] = false;
+  StreamHistory::Mask confident_mask;
+  confident_mask.set(5);
   long allocations = 0;
   int found = 0;
   {
     test_support::AllocationScope scope;
     for (int f = 0; f < 200; ++f) {
       h.push(s.motion.frames[static_cast<std::size_t>(f)], f);
-      if (f % 17 == 0) h.forget_since(f - 3);
+      if (f % 17 == 0) h.distrust_since(f - 3, confident_mask);
       h.prepare(s.motion.frames[static_cast<std::size_t>(f + 1)], confident, ReplacementWeights{});
       float cost = 0.f;
       found += h.nearest(std::numeric_limits<float>::infinity(), cost) >= 0;

@@ -183,6 +183,11 @@ class Pipeline {
 
  private:
   void compose_match(int sample, const Pose& facing, Pose& out) const noexcept;
+  /// A replaced root: the heading-free `tilt` under the heading of `facing` (the avatar
+  /// keeps facing where it faced).
+  static glm::quat shown_root(const glm::quat& tilt, const Pose& facing) noexcept {
+    return math::normalize_or_identity(PoseDatabase::heading(math::normalize_or_identity(facing.local_rotations[0])) * tilt);
+  }
   void blend_candidates(const Pose& facing) noexcept;
   bool try_leg_exchange() noexcept;
   /// PipelineConfig::history_frames: when the best history frame beats the database's best
@@ -224,11 +229,11 @@ class Pipeline {
   LegPair legs_;
   Pose exchanged_;
   GlobalPose fk_measured_, fk_exchanged_;
-  // PipelineConfig::history_frames: the stream's trusted frames, and which joints were not
-  // trusted in the previous frame (a joint turning low makes the history forget the last
-  // frozen_frames frames: the fault may have begun that long before it was seen).
+  // PipelineConfig::history_frames: the stream's frames, and which joints were trusted in
+  // the previous frame (a joint turning low loses its trust in the last frozen_frames
+  // entries: the fault may have begun that long before it was seen).
   StreamHistory history_;
-  std::array<bool, kMaxJoints> was_untrusted_{};
+  StreamHistory::Mask was_trusted_;
   long long frame_index_ = 0;
   bool have_previous_ = false;
   double last_time_s_ = 0.0;
@@ -262,7 +267,7 @@ void Pipeline<Components>::reset() noexcept {
   have_previous_ = false;
   last_time_s_ = 0.0;
   history_.reset();
-  was_untrusted_.fill(false);
+  was_trusted_.reset();
   frame_index_ = 0;
   previous_output_ = Pose(joint_count_);
   last_valid_ = Pose(joint_count_);
@@ -281,12 +286,7 @@ void Pipeline<Components>::compose_match(int sample, const Pose& facing, Pose& o
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     if (!replace_[ju]) continue;
-    if (j == 0) {
-      const glm::quat h = PoseDatabase::heading(math::normalize_or_identity(facing.local_rotations[0]));
-      out.local_rotations[0] = math::normalize_or_identity(h * q[0]);
-    } else {
-      out.local_rotations[ju] = q[j];
-    }
+    out.local_rotations[ju] = j == 0 ? shown_root(q[0], facing) : q[j];
   }
 }
 
@@ -505,8 +505,7 @@ bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
   if (!have_database_match && (needed & trusted) != needed) return false;
   // The history's frame is used only when it matches the trusted joints more closely than
   // the database's best sample (when the database was searched).
-  const bool beats_database = !have_database_match || cost < history_.cost(database_->feature_row(result_.matches[0].sample));
-  if (!beats_database) return false;
+  if (have_database_match && !(cost < history_.cost(database_->feature_row(result_.matches[0].sample)))) return false;
   const float share = config_.noisy_history_weight;
   Pose& candidate = candidates_[0];
   const glm::quat* q = history_.rotations(slot);
@@ -514,8 +513,7 @@ bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
   bool used = false;
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
-    if (!replace_[ju]) continue;
-    if (!trusted.test(ju)) continue;
+    if (!replace_[ju] || !trusted.test(ju)) continue;
     if (smoothed_own_[ju] && share > 0.f) {  // a noisy joint: its low-passed value towards the history's
       candidate.local_rotations[ju] = math::slerp(candidate.local_rotations[ju], q[j], share);
       used = true;
@@ -523,13 +521,7 @@ bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
     }
     if (own_[ju]) continue;
     used = true;
-    if (j == 0) {  // as compose_match: the history's tilt under the heading shown
-      const glm::quat h = PoseDatabase::heading(math::normalize_or_identity(facing.local_rotations[0]));
-      const glm::quat tilt = PoseDatabase::database_root(math::normalize_or_identity(q[0]), database_->options().root);
-      candidate.local_rotations[0] = math::normalize_or_identity(h * tilt);
-    } else {
-      candidate.local_rotations[ju] = q[j];
-    }
+    candidate.local_rotations[ju] = j == 0 ? shown_root(database_->stored_rotation(q[0], 0), facing) : q[j];
   }
   return used;
 }
@@ -537,14 +529,13 @@ bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
 template <class Components>
 void Pipeline<Components>::update_history() noexcept {
   if (history_.capacity() == 0) return;
-  StreamHistory::Mask trusted, turned;
+  StreamHistory::Mask trusted;
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
-    const bool untrusted = !valid_[ju] || out_.labels.label[ju] != Label::confident;
-    if (untrusted && !was_untrusted_[ju]) turned.set(ju);
-    was_untrusted_[ju] = untrusted;
-    if (!untrusted) trusted.set(ju);
+    if (valid_[ju] && out_.labels.label[ju] == Label::confident) trusted.set(ju);
   }
+  const StreamHistory::Mask turned = was_trusted_ & ~trusted;  // trusted last frame, not now
+  was_trusted_ = trusted;
   if (turned.any()) history_.distrust_since(frame_index_ - config_.confidence.frozen_frames, turned);
   if (trusted.any()) history_.push(clean_.pose, frame_index_, trusted);
   ++frame_index_;

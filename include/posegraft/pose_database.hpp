@@ -242,6 +242,13 @@ class PoseDatabase {
   static void rotation_feature(const glm::quat& q, float out[9]) noexcept;
   /// The root rotation as the database stores it (heading removed; per RootHandling).
   static glm::quat database_root(const glm::quat& root_rotation, RootHandling root) noexcept;
+  /// A pose's local rotation of `joint` in the form the rows are made of: normalised, and
+  /// for the root (joint 0) heading-free per options().root. Queries build their targets
+  /// from it (ReplacementSolver, StreamHistory).
+  glm::quat stored_rotation(const glm::quat& q, int joint) const noexcept {
+    const glm::quat u = math::normalize_or_identity(q);
+    return joint == 0 ? database_root(u, options_.root) : u;
+  }
   /// The rotation about world +Y (heading) of a root rotation: root = heading * rest.
   static glm::quat heading(const glm::quat& root_rotation) noexcept;
 

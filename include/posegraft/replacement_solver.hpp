@@ -178,11 +178,7 @@ void ReplacementSolver<Search>::prepare(const ReplacementQuery& q) noexcept {
   const ReplacementWeights& w = q.weights ? *q.weights : defaults;
   const PoseDatabase& db = *db_;
   const int n = db.joint_count();
-  const RootHandling root = db.options().root;
-  auto rotation = [&](const Pose& p, int j) {
-    const glm::quat u = math::normalize_or_identity(p.local_rotations[static_cast<std::size_t>(j)]);
-    return j == 0 ? PoseDatabase::database_root(u, root) : u;
-  };
+  auto rotation = [&](const Pose& p, int j) { return db.stored_rotation(p.local_rotations[static_cast<std::size_t>(j)], j); };
   std::fill(weight_.begin(), weight_.end(), 0.f);
   std::fill(target_.begin(), target_.end(), 0.f);
   float constant = 0.f;

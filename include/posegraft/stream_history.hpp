@@ -76,8 +76,6 @@ class StreamHistory {
   /// The same with every joint trusted.
   void push(const Pose& pose, long long frame) noexcept { push(pose, frame, Mask().set()); }
 
-  /// Drops the newest entries whose frame index is >= `frame`.
-  void forget_since(long long frame) noexcept;
   /// Marks `joints` as not trusted in the newest entries whose frame index is >= `frame`.
   void distrust_since(long long frame, const Mask& joints) noexcept;
 
@@ -127,7 +125,7 @@ class StreamHistory {
   std::vector<long long> frames_;
   std::vector<Mask> masks_;
   detail::aligned_vector<float> target_, weight_;
-  Mask required_;  // the prepared query's matched joints
+  Mask required_;  // joints an entry must have trusted to serve the prepared query
 };
 
 // ---------------------------------------------------------------------------
@@ -150,13 +148,11 @@ inline void StreamHistory::push(const Pose& pose, long long frame, const Mask& t
   if (capacity_ == 0) return;
   POSEGRAFT_ASSERT(pose.joint_count == joint_count_, "StreamHistory::push: pose and database joint counts differ");
   const auto slot = static_cast<std::size_t>(next_);
-  const RootHandling root = db_->options().root;
   float* row = rows_.data() + slot * static_cast<std::size_t>(stride_);
   for (int b = 0; b < db_->feature_joint_count(); ++b) {
     const int j = db_->feature_joint(b);
-    glm::quat q = math::normalize_or_identity(pose.local_rotations[static_cast<std::size_t>(j)]);
-    if (j == 0) q = PoseDatabase::database_root(q, root);
-    PoseDatabase::rotation_feature(q, row + PoseDatabase::kFeatureFloatsPerJoint * b);
+    PoseDatabase::rotation_feature(db_->stored_rotation(pose.local_rotations[static_cast<std::size_t>(j)], j),
+                                   row + PoseDatabase::kFeatureFloatsPerJoint * b);
   }
   glm::quat* r = rotations_.data() + slot * static_cast<std::size_t>(joint_count_);
   for (int j = 0; j < joint_count_; ++j) r[j] = pose.local_rotations[static_cast<std::size_t>(j)];
@@ -164,15 +160,6 @@ inline void StreamHistory::push(const Pose& pose, long long frame, const Mask& t
   masks_[slot] = trusted;
   next_ = next_ + 1 == capacity_ ? 0 : next_ + 1;
   if (size_ < capacity_) ++size_;
-}
-
-inline void StreamHistory::forget_since(long long frame) noexcept {
-  while (size_ > 0) {
-    const int newest = next_ == 0 ? capacity_ - 1 : next_ - 1;
-    if (frames_[static_cast<std::size_t>(newest)] < frame) break;
-    next_ = newest;
-    --size_;
-  }
 }
 
 inline void StreamHistory::distrust_since(long long frame, const Mask& joints) noexcept {
@@ -198,17 +185,14 @@ inline void StreamHistory::prepare(const Pose& input, const std::array<bool, kMa
   std::fill(target_.begin(), target_.end(), 0.f);
   std::fill(weight_.begin(), weight_.end(), 0.f);
   required_ = needed.any() ? needed & ever_trusted() : Mask();
-  const RootHandling root = db_->options().root;
   for (int b = 0; b < db_->feature_joint_count(); ++b) {
     const int j = db_->feature_joint(b);
     const auto ju = static_cast<std::size_t>(j);
     const float w = weights.alpha * weights.w_dist[ju];
     if (!confident[ju] || !(w > 0.f)) continue;  // also rejects NaN weights
     required_.set(ju);
-    glm::quat q = math::normalize_or_identity(input.local_rotations[ju]);
-    if (j == 0) q = PoseDatabase::database_root(q, root);
     const auto o = static_cast<std::size_t>(PoseDatabase::kFeatureFloatsPerJoint * b);
-    PoseDatabase::rotation_feature(q, target_.data() + o);
+    PoseDatabase::rotation_feature(db_->stored_rotation(input.local_rotations[ju], j), target_.data() + o);
     for (std::size_t i = 0; i < static_cast<std::size_t>(PoseDatabase::kFeatureFloatsPerJoint); ++i) weight_[o + i] = w;
   }
 }
