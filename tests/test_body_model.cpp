@@ -33,6 +33,29 @@ float brute_segment_distance(const glm::vec3& p0, const glm::vec3& p1, const glm
   return best;
 }
 
+// min over s, t of |a(s) - b(t)| - r_a(s) - r_b(t) (round cones): dense grid, then a
+// local refinement around the best cell
+float brute_tapered_distance(const glm::vec3& p0, const glm::vec3& p1, float ra0, float ra1, const glm::vec3& q0,
+                             const glm::vec3& q1, float rb0, float rb1) {
+  const auto g = [&](float s, float t) {
+    return glm::length((p0 + s * (p1 - p0)) - (q0 + t * (q1 - q0))) - (ra0 + (ra1 - ra0) * s) - (rb0 + (rb1 - rb0) * t);
+  };
+  float best = 1e30f, bs = 0.f, bt = 0.f;
+  const int N = 200;
+  for (int i = 0; i <= N; ++i)
+    for (int k = 0; k <= N; ++k) {
+      const float s = static_cast<float>(i) / N, t = static_cast<float>(k) / N, d = g(s, t);
+      if (d < best) {
+        best = d;
+        bs = s;
+        bt = t;
+      }
+    }
+  for (int i = -50; i <= 50; ++i)
+    for (int k = -50; k <= 50; ++k) best = std::min(best, g(std::clamp(bs + i * 1e-4f, 0.f, 1.f), std::clamp(bt + k * 1e-4f, 0.f, 1.f)));
+  return best;
+}
+
 Skeleton cmu_skeleton() { return io::read_bvh(sample_cmu_dir() + "/07_01.bvh").motion.skeleton; }
 
 int capsule_owned_by(const CapsuleBody& b, int joint) {
@@ -58,6 +81,26 @@ TEST_CASE("segment_distance agrees with a brute-force search", "[body]") {
   }
 }
 
+TEST_CASE("tapered_signed_distance agrees with a brute-force search over both segments", "[body]") {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(-0.4f, 0.4f), r(0.01f, 0.1f);
+  for (int k = 0; k < 300; ++k) {
+    glm::vec3 p0(u(rng), u(rng), u(rng)), p1(u(rng), u(rng), u(rng)), q0(u(rng), u(rng), u(rng)), q1(u(rng), u(rng), u(rng));
+    float ra0 = r(rng), ra1 = r(rng), rb0 = r(rng), rb1 = r(rng);
+    if (k % 5 == 0) q1 = q0 + (p1 - p0) * 0.7f;  // parallel: the minimum slides to the thick ends
+    if (k % 7 == 0) ra1 = ra0;                   // one of them untapered
+    if (k % 9 == 0) q0 = q1 = 0.5f * (p0 + p1);  // a sphere of varying size on the other axis
+    if (k % 13 == 0) p1 = p0 + 1e-3f * (p1 - p0);
+    INFO(k);
+    const float d = tapered_signed_distance(p0, p1, ra0, ra1, q0, q1, rb0, rb1);
+    CHECK(d == Approx(brute_tapered_distance(p0, p1, ra0, ra1, q0, q1, rb0, rb1)).margin(2e-4));
+    CHECK(d == Approx(tapered_signed_distance(q1, q0, rb1, rb0, p1, p0, ra1, ra0)).margin(1e-5));
+  }
+  // untapered: the capsules' formula
+  const glm::vec3 a(0.f), b(1.f, 0.f, 0.f), c(0.5f, 0.3f, 0.f), e(0.5f, 0.3f, 1.f);
+  CHECK(tapered_signed_distance(a, b, 0.1f, 0.1f, c, e, 0.05f, 0.05f) == Approx(segment_distance(a, b, c, e) - 0.15f).margin(1e-6));
+}
+
 TEST_CASE("Capsules and pairs for the CMU skeleton and the sensor layouts", "[body]") {
   for (const Skeleton& s : {cmu_skeleton(), layouts::kinect_v2(), layouts::azure_kinect(), layouts::nite2()}) {
     INFO(s.name());
@@ -65,8 +108,12 @@ TEST_CASE("Capsules and pairs for the CMU skeleton and the sensor layouts", "[bo
     int forearms = 0, thighs = 0, trunk = 0;
     for (int i = 0; i < b.capsule_count(); ++i) {
       const Capsule& c = b.capsule(i);
-      CHECK(c.radius_m > 0.005f);
-      CHECK(c.radius_m < 0.15f);
+      CHECK(c.radius_to_m > 0.005f);
+      CHECK(c.radius_from_m < 0.15f);
+      // thigh and shank taper towards the distal joint (girths of Gordon et al. 1989)
+      const bool tapers = c.cls == SegmentClass::thigh || c.cls == SegmentClass::shank;
+      if (tapers) CHECK(c.radius_to_m < 0.8f * c.radius_from_m);
+      else CHECK(c.radius_to_m == c.radius_from_m);
       forearms += c.cls == SegmentClass::forearm;
       thighs += c.cls == SegmentClass::thigh;
       trunk += b.is_trunk(i);
@@ -163,10 +210,25 @@ TEST_CASE("Clean CMU sample motion: tested pairs rarely touch", "[body][data]") 
     const CapsuleBody b(m.skeleton);
     GlobalPose g;
     std::array<float, kMaxJoints> pen{};
+    std::array<Contact, kMaxContacts> cs{};
     for (const Pose& p : m.frames) {
       forward_kinematics(m.skeleton, p, g);
       ++frames;
-      over += b.evaluate(g, pen) > ConfidenceConfig().interference_enter_m;
+      const float deepest = b.evaluate(g, pen);
+      over += deepest > ConfidenceConfig().interference_enter_m;
+      // evaluate / contacts (which skip the taper refinement for pairs out of reach) agree
+      // with signed_distance on every pair
+      float ref_deepest = 0.f;
+      int ref_count = 0;
+      for (int i = 0; i < b.pair_count(); ++i) {
+        const float d = b.signed_distance(g, b.pair(i).first, b.pair(i).second);
+        ref_deepest = std::max(ref_deepest, -d);
+        ref_count += d < 0.f;
+      }
+      CHECK(deepest == ref_deepest);
+      const int count = b.contacts(g, cs.data(), kMaxContacts);
+      CHECK(count == std::min(ref_count, kMaxContacts));
+      if (count > 0) CHECK(cs[0].depth_m == ref_deepest);
     }
   }
   INFO(over << " of " << frames << " frames above the interference threshold");

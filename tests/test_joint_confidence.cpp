@@ -537,15 +537,13 @@ double allowed_false_flags_percent(const std::string& file) {
       // shank capsules of the one CMU rig, whose proportions are not the dancer's, pass
       // through each other: interference), flips of the raw data held by the flip latch
       // after the defect window, foot and thigh excursions beyond the learned limits.
-      // Figures of 14 Dec: 05_05 0.54, 05_06 3.14, 05_08 2.34, 05_11 2.01, 05_14 1.02,
-      // 05_16 4.09 %. (05_02 and 05_03, 0.61 / 1.19 % before, are now at or below 0.5 %:
-      // their flags lay in roll transfers of the raw data, defect (4) of defect_mask.)
-      {"05_05.bvh", 1.0}, {"05_06.bvh", 3.5}, {"05_08.bvh", 3.0}, {"05_11.bvh", 2.5}, {"05_14.bvh", 1.5}, {"05_16.bvh", 4.5},
+      // Figures of 14 Dec (tapered leg capsules): 05_05 0.54, 05_06 3.14, 05_08 2.34, 05_11 1.61,
+      // 05_14 1.02, 05_16 3.83 %. (05_02 and 05_03, 0.61 / 1.19 % before, are now at or below
+      // 0.5 %: their flags lay in roll transfers of the raw data, defect (4) of defect_mask.)
+      {"05_05.bvh", 1.0}, {"05_06.bvh", 3.5}, {"05_08.bvh", 3.0}, {"05_11.bvh", 2.0}, {"05_14.bvh", 1.5}, {"05_16.bvh", 4.0},
       // the capture holds the neck and shoulders exactly for 4-9 frames at the start
       // (frozen in the data, shorter than defect (3)'s 32 native frames): 4.03 %
       {"03_02.bvh", 4.5},
-      // uneven terrain: shanks passing within a few cm (interference, one frame + release): 0.80 %
-      {"03_01.bvh", 1.0},
       // a broken clip: knee and thigh spins through the take, a shoulder step of 76 degrees
       // out of rest in its first frame: 4.98 %
       {"09_10.bvh", 5.5},

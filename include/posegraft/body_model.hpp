@@ -3,9 +3,14 @@
 // Every bone of the skeleton that belongs to a body segment class (torso, pelvis,
 // upper arm, forearm, hand, thigh, shank, foot) becomes a capsule: the line segment
 // between two joint positions of the pose (from forward kinematics) swept by a
-// radius. Two capsules interfere when the distance between their segments is
-// smaller than the sum of their radii; the PENETRATION DEPTH (metres) is
-// r_a + r_b - distance.
+// radius. Thigh and shank TAPER: the radius runs linearly from the girth at the
+// proximal joint to the girth at the distal one (a "round cone"). Two capsules
+// interfere when the distance between their segments is smaller than the sum of their
+// radii there; the PENETRATION DEPTH (metres) is the largest r_a(s) + r_b(t) -
+// |a(s) - b(t)| over the two segments (s, t in [0, 1]): for tapered capsules this
+// point lies off the axes' closest points (by up to 5 mm of depth on the shared
+// CMU clips), so tapered_signed_distance finds it exactly (the function is convex in
+// (s, t): an interior stationary point or an edge minimum, both in closed form).
 //
 // Radii. Mean adult segment girths (circumferences) of the 1988 US Army
 // anthropometric survey (Gordon et al. 1989, "1988 Anthropometric Survey of U.S.
@@ -27,7 +32,7 @@
 // pelvis (hands by the hips), same-side forearm vs thigh (hands on the lap), and hands
 // unless CapsuleBodyOptions::test_hands (then hands vs the other limbs, never the trunk
 // or the same side's thigh). Every tested pair's 99.9th percentile depth on clean CMU
-// motion is at most 4.6 cm. legs_crossed_rad() adds what thin capsules miss: two legs
+// motion is at most 5.0 cm. legs_crossed_rad() adds what thin capsules miss: two legs
 // crossing in an X at different depths.
 //
 // Blame rule (evaluate): when a limb capsule penetrates a torso or pelvis capsule,
@@ -61,14 +66,18 @@ enum class SegmentClass : std::uint8_t { torso = 0, pelvis, upper_arm, forearm, 
 /// "torso", "pelvis", "upper_arm", "forearm", "hand", "thigh", "shank", "foot".
 const char* to_string(SegmentClass) noexcept;
 
-/// One capsule: the segment between joint positions `from` and `to` (a joint index,
-/// or -1 - j for the end site of joint j), its radius and the joint blamed for it.
+/// One capsule: the segment between joint positions `from` (proximal) and `to` (a joint
+/// index, or -1 - j for the end site of joint j), its radii at both ends and the joint
+/// blamed for it.
 struct Capsule {
   int from = 0;
   int to = 0;
   int owner = 0;          ///< joint whose local rotation orients this bone
   SegmentClass cls = SegmentClass::torso;
-  float radius_m = 0.f;
+  float radius_from_m = 0.f;  ///< radius at `from`
+  float radius_to_m = 0.f;    ///< radius at `to` (equal to radius_from_m unless the class tapers)
+  /// Radius at parameter s in [0, 1] along the segment (0 = from, 1 = to).
+  float radius_at(float s) const noexcept { return radius_from_m + (radius_to_m - radius_from_m) * s; }
 };
 
 /// A penetrating pair found by CapsuleBody::contacts.
@@ -127,6 +136,9 @@ class CapsuleBody {
   int thigh_capsule(bool left) const noexcept { return left ? thigh_left_ : thigh_right_; }
 
  private:
+  // r_a + r_b - distance where > 0, else 0; skips the taper refinement when even the
+  // thickest ends of both capsules cannot reach across the axes' distance.
+  float penetration(const GlobalPose& pose, int capsule_a, int capsule_b) const noexcept;
   glm::vec3 point(const GlobalPose& pose, int index) const noexcept {
     return index >= 0 ? pose.positions_m[static_cast<std::size_t>(index)]
                       : pose.end_positions_m[static_cast<std::size_t>(-1 - index)];
@@ -138,6 +150,15 @@ class CapsuleBody {
 
 /// Closest distance between segments [p0,p1] and [q0,q1] (metres).
 float segment_distance(const glm::vec3& p0, const glm::vec3& p1, const glm::vec3& q0, const glm::vec3& q1) noexcept;
+/// The same, and the parameters of the closest points: p0 + s (p1 - p0), q0 + t (q1 - q0).
+float segment_distance(const glm::vec3& p0, const glm::vec3& p1, const glm::vec3& q0, const glm::vec3& q1, float& s,
+                       float& t) noexcept;
+/// Signed distance of two round cones (segments swept by radii that run linearly from
+/// ra0 at p0 to ra1 at p1, and rb0 at q0 to rb1 at q1): the minimum over s, t in [0, 1]
+/// of |a(s) - b(t)| - r_a(s) - r_b(t), negative = penetration (closed form; equals
+/// segment_distance - ra0 - rb0 when neither tapers).
+float tapered_signed_distance(const glm::vec3& p0, const glm::vec3& p1, float ra0, float ra1, const glm::vec3& q0,
+                              const glm::vec3& q1, float rb0, float rb1) noexcept;
 
 // ---------------------------------------------------------------------------
 // Implementation
@@ -158,13 +179,15 @@ inline const char* to_string(SegmentClass c) noexcept {
   return "torso";
 }
 
-inline float segment_distance(const glm::vec3& p0, const glm::vec3& p1, const glm::vec3& q0, const glm::vec3& q1) noexcept {
+inline float segment_distance(const glm::vec3& p0, const glm::vec3& p1, const glm::vec3& q0, const glm::vec3& q1, float& s,
+                              float& t) noexcept {
   // Minimise |(p0 + s d1) - (q0 + t d2)| over s, t in [0, 1]: solve the unconstrained
   // 2x2 system, clamp s, recompute t for that s, clamp t, recompute s (exact for
   // segments: the minimum of a convex quadratic over a box lies on this path).
   const glm::vec3 d1 = p1 - p0, d2 = q1 - q0, r = p0 - q0;
   const float a = glm::dot(d1, d1), e = glm::dot(d2, d2), f = glm::dot(d2, r);
-  float s = 0.f, t = 0.f;
+  s = 0.f;
+  t = 0.f;
   const float eps = 1e-12f;
   if (a <= eps && e <= eps) return glm::length(r);
   if (a <= eps) {
@@ -189,35 +212,110 @@ inline float segment_distance(const glm::vec3& p0, const glm::vec3& p1, const gl
   return glm::length((p0 + s * d1) - (q0 + t * d2));
 }
 
+inline float segment_distance(const glm::vec3& p0, const glm::vec3& p1, const glm::vec3& q0, const glm::vec3& q1) noexcept {
+  float s, t;
+  return segment_distance(p0, p1, q0, q1, s, t);
+}
+
+namespace detail_body {
+// argmin over s in [0, 1] of |p0 + s d - x| - k s (convex): with u the projection of x
+// on the line, h its distance and L = |d|, the derivative vanishes at
+// s = u + k h / (L sqrt(L^2 - k^2)).
+inline float cone_step(const glm::vec3& p0, const glm::vec3& d, float k, const glm::vec3& x) noexcept {
+  const float l2 = glm::dot(d, d);
+  if (l2 <= 1e-12f) return 0.f;
+  const glm::vec3 r = x - p0;
+  const float u = glm::dot(r, d) / l2;
+  const float h = std::sqrt(std::max(0.f, glm::dot(r, r) - u * u * l2));
+  if (k * k >= l2) return k > 0.f ? 1.f : 0.f;  // radius changing faster than the length: an end wins
+  return std::clamp(u + k * h / std::sqrt(l2 * (l2 - k * k)), 0.f, 1.f);
+}
+}  // namespace detail_body
+
+namespace detail_body {
+// tapered_signed_distance given the axes' closest points (distance `axes` at s, t).
+inline float tapered_from_axes(const glm::vec3& p0, const glm::vec3& p1, float ra0, float ra1, const glm::vec3& q0,
+                               const glm::vec3& q1, float rb0, float rb1, float axes, float s, float t) noexcept {
+  // g(s, t) = |w| - r_a(s) - r_b(t), w = c + s A + t B (c = p0 - q0, A = p1 - p0,
+  // B = q0 - q1), is convex on [0, 1]^2: its minimum is an interior stationary point or
+  // lies on an edge. Candidates: the axes' closest points, the four edges' minima (closed
+  // form, cone_step), and the stationary point, where the unit vector n = w / |w| has
+  // n.A = ka and n.B = kb (ka, kb: the radius changes).
+  const float ka = ra1 - ra0, kb = rb1 - rb0;
+  const auto g = [&](float ss, float tt) {
+    return glm::length((p0 + ss * (p1 - p0)) - (q0 + tt * (q1 - q0))) - (ra0 + ka * ss) - (rb0 + kb * tt);
+  };
+  float best = axes - (ra0 + ka * s) - (rb0 + kb * t);
+  if (ka == 0.f && kb == 0.f) return best;
+  const glm::vec3 da = p1 - p0, db = q1 - q0;
+  best = std::min(best, g(0.f, cone_step(q0, db, kb, p0)));
+  best = std::min(best, g(1.f, cone_step(q0, db, kb, p1)));
+  best = std::min(best, g(cone_step(p0, da, ka, q0), 0.f));
+  best = std::min(best, g(cone_step(p0, da, ka, q1), 1.f));
+  const glm::vec3 A = da, B = -db, c = p0 - q0;
+  const float aa = glm::dot(A, A), ab = glm::dot(A, B), bb = glm::dot(B, B), det = aa * bb - ab * ab;
+  const glm::vec3 normal = glm::cross(A, B);
+  const float nn = glm::length(normal);
+  if (det > 1e-10f && nn > 1e-6f) {
+    const float alpha = (bb * ka - ab * kb) / det, beta = (aa * kb - ab * ka) / det;  // n_plane = alpha A + beta B
+    const float in_plane2 = alpha * ka + beta * kb;
+    const glm::vec3 m = normal / nn;
+    const float h = glm::dot(c, m);
+    if (in_plane2 < 1.f && std::fabs(h) > 1e-7f) {
+      const float nm = std::copysign(std::sqrt(1.f - in_plane2), h);
+      const float dist = h / nm;
+      const glm::vec3 target = dist * (alpha * A + beta * B) - (c - h * m);  // = s A + t B
+      const float ra = glm::dot(A, target), rb = glm::dot(B, target);
+      const float si = (bb * ra - ab * rb) / det, ti = (aa * rb - ab * ra) / det;
+      if (si >= 0.f && si <= 1.f && ti >= 0.f && ti <= 1.f) best = std::min(best, g(si, ti));
+    }
+  }
+  return best;
+}
+}  // namespace detail_body
+
+inline float tapered_signed_distance(const glm::vec3& p0, const glm::vec3& p1, float ra0, float ra1, const glm::vec3& q0,
+                                     const glm::vec3& q1, float rb0, float rb1) noexcept {
+  float s, t;
+  const float axes = segment_distance(p0, p1, q0, q1, s, t);
+  return detail_body::tapered_from_axes(p0, p1, ra0, ra1, q0, q1, rb0, rb1, axes, s, t);
+}
+
 namespace detail_body {
 
-// Girth radius (m) and reference length (m) per class; see the header comment.
-// Girths (Gordon et al. 1989, male means, rounded): biceps relaxed ~31 cm -> r 4.9;
-// forearm (mean of max ~28 and wrist ~17.5) -> r 3.6; hand breadth 8.7 / thickness 3
-// -> r 2.5 (over wrist-to-knuckles, half the hand length); thigh (mean of upper ~58 and knee ~38) -> r 7.6; calf/ankle (37 / 22)
-// -> r 4.7; foot breadth ~10 -> r 3.5 (half the breadth less the arch); torso: chest
-// depth ~24 / waist depth ~22 -> half-depth 11.5 (torso) and pelvis 11.
+// Girth radii (m) at the proximal and distal end and reference length (m) per class;
+// see the header comment. Girths (Gordon et al. 1989, male means, rounded), radius =
+// girth / 2 pi: biceps relaxed ~31 cm -> r 4.9; forearm, the mean of its maximum below
+// the elbow ~28 cm and the wrist ~17.5 cm -> r 3.6 (not tapered: a taper, 4.46 -> 2.79,
+// found fewer forearms folded into the body and flagged more of the broken clip 09_10
+// on the calibration clips, docs/confidence.md); hand breadth 8.7 /
+// thickness 3 -> r 2.5 (over wrist-to-knuckles, half the hand length); thigh from the
+// upper thigh ~58 cm -> r 9.23 to the knee ~38 cm -> r 6.05; shank from the calf ~37 cm
+// -> r 5.89 to the ankle ~22 cm -> r 3.50; foot breadth ~10 -> r 3.5 (half the breadth
+// less the arch); torso: chest depth ~24 / waist depth ~22 -> half-depth 11.5 (torso)
+// and pelvis 11.
 // Reference lengths: Winter (2009) fractions of H = 1.75 m: upper arm 0.186 H, forearm
 // 0.146 H, hand 0.108 H, thigh 0.245 H, shank 0.246 H, foot 0.152 H, trunk (hip joint
 // to shoulder) 0.288 H; the pelvis uses the trunk length.
 struct ClassModel {
-  float girth_radius_m;
+  float girth_radius_from_m;
+  float girth_radius_to_m;
   float reference_length_m;
 };
 inline ClassModel model(SegmentClass c) noexcept {
   constexpr float H = 1.75f;
   switch (c) {
-    case SegmentClass::torso: return {0.115f, 0.288f * H};
-    case SegmentClass::pelvis: return {0.110f, 0.288f * H};
-    case SegmentClass::upper_arm: return {0.049f, 0.186f * H};
-    case SegmentClass::forearm: return {0.036f, 0.146f * H};
-    case SegmentClass::hand: return {0.025f, 0.054f * H};  // the capsule spans wrist to knuckles: half the hand
-    case SegmentClass::thigh: return {0.076f, 0.245f * H};
-    case SegmentClass::shank: return {0.047f, 0.246f * H};
-    case SegmentClass::foot: return {0.035f, 0.152f * H};
+    case SegmentClass::torso: return {0.115f, 0.115f, 0.288f * H};
+    case SegmentClass::pelvis: return {0.110f, 0.110f, 0.288f * H};
+    case SegmentClass::upper_arm: return {0.049f, 0.049f, 0.186f * H};
+    case SegmentClass::forearm: return {0.036f, 0.036f, 0.146f * H};
+    case SegmentClass::hand: return {0.025f, 0.025f, 0.054f * H};  // the capsule spans wrist to knuckles: half the hand
+    case SegmentClass::thigh: return {0.0923f, 0.0605f, 0.245f * H};
+    case SegmentClass::shank: return {0.0589f, 0.0350f, 0.246f * H};
+    case SegmentClass::foot: return {0.035f, 0.035f, 0.152f * H};
     case SegmentClass::count: break;
   }
-  return {0.05f, 0.3f};
+  return {0.05f, 0.05f, 0.3f};
 }
 
 enum class Role { other, root, spine, neck, head, clavicle, shoulder, elbow, wrist, hip, knee, ankle };
@@ -325,10 +423,10 @@ inline CapsuleBody::CapsuleBody(const Skeleton& s, const CapsuleBodyOptions& opt
         }
     }
   }
-  const auto radius = [&](SegmentClass c, float length) {
+  const auto radius = [&](SegmentClass c, float length, bool distal) {
     const detail_body::ClassModel m = detail_body::model(c);
     const float use = (c == SegmentClass::torso || c == SegmentClass::pelvis) ? trunk_length : length;
-    return options.core_fraction * m.girth_radius_m * use / m.reference_length_m;
+    return options.core_fraction * (distal ? m.girth_radius_to_m : m.girth_radius_from_m) * use / m.reference_length_m;
   };
   auto add = [&](int from, int to, int owner, SegmentClass c, float length) {
     if (length < 0.02f) return;  // shorter than 2 cm: no extent of its own
@@ -337,7 +435,8 @@ inline CapsuleBody::CapsuleBody(const Skeleton& s, const CapsuleBodyOptions& opt
     cap.to = to;
     cap.owner = owner;
     cap.cls = c;
-    cap.radius_m = radius(c, length);
+    cap.radius_from_m = radius(c, length, false);
+    cap.radius_to_m = radius(c, length, true);
     capsules_.push_back(cap);
   };
   for (int p = 0; p < n; ++p) {
@@ -418,7 +517,8 @@ inline bool CapsuleBody::exclude_pair(int a, int b) {
 inline float CapsuleBody::signed_distance(const GlobalPose& pose, int ia, int ib) const noexcept {
   const Capsule& a = capsules_[static_cast<std::size_t>(ia)];
   const Capsule& b = capsules_[static_cast<std::size_t>(ib)];
-  return segment_distance(point(pose, a.from), point(pose, a.to), point(pose, b.from), point(pose, b.to)) - a.radius_m - b.radius_m;
+  return tapered_signed_distance(point(pose, a.from), point(pose, a.to), a.radius_from_m, a.radius_to_m, point(pose, b.from),
+                                 point(pose, b.to), b.radius_from_m, b.radius_to_m);
 }
 
 inline float CapsuleBody::legs_crossed_rad(const GlobalPose& pose) const noexcept {
@@ -435,12 +535,23 @@ inline float CapsuleBody::legs_crossed_rad(const GlobalPose& pose) const noexcep
   return std::min(across(thigh_left_, 1.f), across(thigh_right_, -1.f));
 }
 
+inline float CapsuleBody::penetration(const GlobalPose& pose, int ia, int ib) const noexcept {
+  const Capsule& a = capsules_[static_cast<std::size_t>(ia)];
+  const Capsule& b = capsules_[static_cast<std::size_t>(ib)];
+  const glm::vec3 p0 = point(pose, a.from), p1 = point(pose, a.to), q0 = point(pose, b.from), q1 = point(pose, b.to);
+  float s, t;
+  const float axes = segment_distance(p0, p1, q0, q1, s, t);
+  if (!(axes < std::max(a.radius_from_m, a.radius_to_m) + std::max(b.radius_from_m, b.radius_to_m))) return 0.f;
+  const float d = detail_body::tapered_from_axes(p0, p1, a.radius_from_m, a.radius_to_m, q0, q1, b.radius_from_m, b.radius_to_m, axes, s, t);
+  return d < 0.f ? -d : 0.f;
+}
+
 inline int CapsuleBody::contacts(const GlobalPose& pose, Contact* out, int capacity) const noexcept {
   int count = 0;
   for (const auto& pr : pairs_) {
-    const float d = signed_distance(pose, pr.first, pr.second);
-    if (!(d < 0.f)) continue;
-    const Contact c{pr.first, pr.second, -d};
+    const float depth = penetration(pose, pr.first, pr.second);
+    if (!(depth > 0.f)) continue;
+    const Contact c{pr.first, pr.second, depth};
     if (count < capacity) {
       out[count++] = c;
     } else if (capacity > 0) {
@@ -458,9 +569,8 @@ inline float CapsuleBody::evaluate(const GlobalPose& pose, std::array<float, kMa
   penetration_m.fill(0.f);
   float deepest = 0.f;
   for (const auto& pr : pairs_) {
-    const float d = signed_distance(pose, pr.first, pr.second);
-    if (!(d < 0.f)) continue;
-    const float depth = -d;
+    const float depth = penetration(pose, pr.first, pr.second);
+    if (!(depth > 0.f)) continue;
     deepest = std::max(deepest, depth);
     const bool ta = is_trunk(pr.first), tb = is_trunk(pr.second);
     if (!ta) {

@@ -207,7 +207,7 @@ struct ConfidenceConfig {
 
   // --- interference -------------------------------------------------------------
   /// Penetration depth (m) above which interference fires, and below which it may release.
-  /// 6 cm: the 99.9th percentile of every tested pair on clean CMU motion is at most 4.6 cm
+  /// 6 cm: the 99.9th percentile of every tested pair on clean CMU motion is at most 5.0 cm
   /// (capsules at core_fraction 0.75), plus a margin.
   float interference_enter_m = 0.06f;
   float interference_exit_m = 0.04f;
