@@ -537,7 +537,7 @@ double allowed_false_flags_percent(const std::string& file) {
       // shank capsules of the one CMU rig, whose proportions are not the dancer's, pass
       // through each other: interference), flips of the raw data held by the flip latch
       // after the defect window, foot and thigh excursions beyond the learned limits.
-      // Figures of 14 Dec (tapered leg capsules): 05_05 0.54, 05_06 3.14, 05_08 2.34, 05_11 1.61,
+      // Figures of 14 Dec (tapered leg capsules): 05_05 0.54, 05_06 3.45, 05_08 2.34, 05_11 1.61,
       // 05_14 1.02, 05_16 3.83 %. (05_02 and 05_03, 0.61 / 1.19 % before, are now at or below
       // 0.5 %: their flags lay in roll transfers of the raw data, defect (4) of defect_mask.)
       {"05_05.bvh", 1.0}, {"05_06.bvh", 3.5}, {"05_08.bvh", 3.0}, {"05_11.bvh", 2.0}, {"05_14.bvh", 1.5}, {"05_16.bvh", 4.0},
