@@ -230,9 +230,7 @@ inline float cone_step(const glm::vec3& p0, const glm::vec3& d, float k, const g
   if (k * k >= l2) return k > 0.f ? 1.f : 0.f;  // radius changing faster than the length: an end wins
   return std::clamp(u + k * h / std::sqrt(l2 * (l2 - k * k)), 0.f, 1.f);
 }
-}  // namespace detail_body
 
-namespace detail_body {
 // tapered_signed_distance given the axes' closest points (distance `axes` at s, t).
 inline float tapered_from_axes(const glm::vec3& p0, const glm::vec3& p1, float ra0, float ra1, const glm::vec3& q0,
                                const glm::vec3& q1, float rb0, float rb1, float axes, float s, float t) noexcept {
@@ -288,12 +286,11 @@ namespace detail_body {
 // girth / 2 pi: biceps relaxed ~31 cm -> r 4.9; forearm, the mean of its maximum below
 // the elbow ~28 cm and the wrist ~17.5 cm -> r 3.6 (not tapered: a taper, 4.46 -> 2.79,
 // found fewer forearms folded into the body and flagged more of the broken clip 09_10
-// on the calibration clips, docs/confidence.md); hand breadth 8.7 /
-// thickness 3 -> r 2.5 (over wrist-to-knuckles, half the hand length); thigh from the
-// upper thigh ~58 cm -> r 9.23 to the knee ~38 cm -> r 6.05; shank from the calf ~37 cm
-// -> r 5.89 to the ankle ~22 cm -> r 3.50; foot breadth ~10 -> r 3.5 (half the breadth
-// less the arch); torso: chest depth ~24 / waist depth ~22 -> half-depth 11.5 (torso)
-// and pelvis 11.
+// on the calibration clips, docs/confidence.md); hand breadth 8.7 / thickness 3 -> r 2.5
+// (over wrist-to-knuckles, half the hand length); thigh from the upper thigh ~58 cm ->
+// r 9.23 to the knee ~38 cm -> r 6.05; shank from the calf ~37 cm -> r 5.89 to the ankle
+// ~22 cm -> r 3.50; foot breadth ~10 -> r 3.5 (half the breadth less the arch); torso:
+// chest depth ~24 / waist depth ~22 -> half-depth 11.5 (torso) and pelvis 11.
 // Reference lengths: Winter (2009) fractions of H = 1.75 m: upper arm 0.186 H, forearm
 // 0.146 H, hand 0.108 H, thigh 0.245 H, shank 0.246 H, foot 0.152 H, trunk (hip joint
 // to shoulder) 0.288 H; the pelvis uses the trunk length.
