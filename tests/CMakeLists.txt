@@ -26,6 +26,20 @@ foreach(src IN LISTS POSEGRAFT_TEST_SOURCES)
   set_tests_properties(${short} PROPERTIES WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 endforeach()
 
+# The confidence stage's acceptance measurements at any operating point (not a test:
+# docs/confidence.md, "What 0.5 % on every file would cost"); its run on the sample clips is.
+add_executable(posegraft-confidence-sweep tools/confidence_sweep.cpp)
+target_link_libraries(posegraft-confidence-sweep PRIVATE posegraft::posegraft)
+target_include_directories(posegraft-confidence-sweep PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(posegraft-confidence-sweep PRIVATE
+  POSEGRAFT_SAMPLE_DATA_DIR="${POSEGRAFT_SAMPLE_DATA_DIR}" POSEGRAFT_SHARED_DATA_DIR="${POSEGRAFT_SHARED_DATA_DIR}")
+target_compile_options(posegraft-confidence-sweep PRIVATE ${POSEGRAFT_TEST_WARNINGS})
+add_test(NAME confidence_sweep_sample COMMAND posegraft-confidence-sweep --data ${POSEGRAFT_SAMPLE_DATA_DIR}/cmu jump_latch_max_s 0.3)
+set_tests_properties(confidence_sweep_sample PROPERTIES
+  PASS_REGULAR_EXPRESSION "^clean [0-9.]+ %, [0-9]+ of 17 files above 0.5 %:.* \\| recall 0\\.9[0-9]+: dropout 1\\.000")
+add_test(NAME confidence_sweep_bad_setting COMMAND posegraft-confidence-sweep frozen_frames many)
+set_tests_properties(confidence_sweep_bad_setting PROPERTIES WILL_FAIL TRUE)
+
 # Tests of the command-line tools need the tools built (examples/).
 if(TARGET posegraft-test-repair_cli)
   if(TARGET posegraft-repair)

@@ -1,7 +1,9 @@
 // Test support for the confidence stage (test_limit_table, test_body_model,
 // test_joint_confidence, test_fault_injector): CMU clips at 30 fps, frames, a synthetic
 // motion for the sensor layouts, and the data-defect oracle used to separate defects of
-// the raw CMU data from false flags (docs/confidence.md, "Clean CMU motion").
+// the raw CMU data from false flags (docs/confidence.md, "Clean CMU motion"), and the two
+// acceptance measurements -- false flags on clean clips, recall of injected faults -- at any
+// operating point (the tests use the defaults; tools/confidence_sweep.cpp others).
 #pragma once
 
 #include <posegraft/eval/fault_injector.hpp>
@@ -12,8 +14,11 @@
 #include <posegraft/retarget.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -223,6 +228,111 @@ inline Pose forearm_through_torso(const Skeleton& s, const eval::Limb& arm) {
   has[static_cast<std::size_t>(wr)] = true;
   eval::point_bones_at(s, p, tg, has, et, hase);
   return p;
+}
+
+/// Labels of a whole frame sequence, from a reset JointConfidence.
+inline std::vector<ConfidenceLabels> run_labels(JointConfidence<>& jc, const std::vector<Frame>& frames) {
+  std::vector<ConfidenceLabels> out(frames.size());
+  jc.reset();
+  for (std::size_t t = 0; t < frames.size(); ++t) jc.evaluate(frames[t], out[t]);
+  return out;
+}
+
+/// The settings both acceptance measurements run with: the confidence stage's thresholds,
+/// how limits are learned from the clips (the literature table widened by what they do),
+/// and the fault seed (file k gets seed + k).
+struct OperatingPoint {
+  ConfidenceConfig confidence;
+  LearnOptions learn;
+  std::uint64_t seed = 20261213;
+  OperatingPoint() { learn.widen_only = true; }
+};
+
+inline LimitTable database_limits(const Skeleton& s, const std::vector<Motion>& motions, const LearnOptions& options) {
+  return LimitTable::learn(s, motions, LimitTable::defaults_for(s), options);
+}
+
+struct CleanFigures {
+  long evaluated = 0, flagged = 0, defect = 0, defect_flagged = 0;
+  long low_runs = 0, short_runs = 0;  ///< runs of consecutive low frames per joint; those under 3 frames (flicker)
+};
+
+/// False flags per file on clean clips at 30 fps: joint-frames labelled low or missing
+/// outside the data defects (defect_mask), fingers and eyes aside.
+inline std::map<std::string, CleanFigures> clean_figures(const std::vector<std::string>& files, const OperatingPoint& op) {
+  std::vector<Motion> native, motions;
+  for (const std::string& f : files) {
+    native.push_back(load_cmu_native(f));
+    motions.push_back(at_30fps(native.back()));
+  }
+  const Skeleton& s = motions.front().skeleton;
+  const LimitTable limits = database_limits(s, motions, op.learn);
+  std::map<std::string, CleanFigures> out;
+  JointConfidence<> jc(s, limits, op.confidence);
+  for (std::size_t k = 0; k < motions.size(); ++k) {
+    const std::vector<std::vector<bool>> defects = defect_mask(native[k], motions[k]);
+    const std::vector<ConfidenceLabels> labels = run_labels(jc, to_frames(motions[k]));
+    CleanFigures& fig = out[base_name(files[k])];
+    for (int j = 0; j < s.joint_count(); ++j) {
+      if (!jc.evaluated(j)) continue;
+      int run_length = 0;
+      for (std::size_t t = 0; t <= labels.size(); ++t) {
+        const bool low = t < labels.size() && labels[t].label[static_cast<std::size_t>(j)] != Label::confident;
+        if (low) {
+          ++run_length;
+        } else if (run_length > 0) {
+          ++fig.low_runs;
+          // a run cut by the end of the clip is not flicker
+          fig.short_runs += run_length < 3 && t < labels.size();
+          run_length = 0;
+        }
+      }
+    }
+    for (std::size_t t = 0; t < labels.size(); ++t)
+      for (int j = 0; j < s.joint_count(); ++j) {
+        if (!labels[t].evaluated[static_cast<std::size_t>(j)]) continue;
+        if (defects[t][static_cast<std::size_t>(j)]) {
+          ++fig.defect;
+          fig.defect_flagged += labels[t].label[static_cast<std::size_t>(j)] != Label::confident;
+          continue;
+        }
+        ++fig.evaluated;
+        fig.flagged += labels[t].label[static_cast<std::size_t>(j)] != Label::confident;
+      }
+  }
+  return out;
+}
+
+struct Recall {
+  std::array<long, eval::kFaultTypeCount> corrupted{}, found{};
+  std::array<std::array<long, 6>, eval::kFaultTypeCount> by_cue{};
+};
+
+/// Recall of the corrupted joint-frames of eval::inject_faults (default FaultConfig),
+/// per fault type and deciding cue.
+inline Recall fault_recall(const std::vector<std::string>& files, const OperatingPoint& op) {
+  std::vector<Motion> motions;
+  for (const std::string& f : files) motions.push_back(at_30fps(load_cmu_native(f)));
+  const Skeleton& s = motions.front().skeleton;
+  const LimitTable limits = database_limits(s, motions, op.learn);
+  JointConfidence<> jc(s, limits, op.confidence);
+  Recall r;
+  for (std::size_t k = 0; k < motions.size(); ++k) {
+    const eval::FaultedSequence fs = eval::inject_faults(motions[k], eval::FaultConfig(), op.seed + k);
+    const std::vector<ConfidenceLabels> labels = run_labels(jc, fs.frames);
+    for (std::size_t t = 0; t < labels.size(); ++t)
+      for (int j = 0; j < s.joint_count(); ++j) {
+        const auto ju = static_cast<std::size_t>(j);
+        if (!fs.corrupted[t][ju]) continue;
+        const int type = std::max<int>(0, fs.fault_of[t][ju]);
+        ++r.corrupted[static_cast<std::size_t>(type)];
+        if (labels[t].label[ju] != Label::confident) {
+          ++r.found[static_cast<std::size_t>(type)];
+          ++r.by_cue[static_cast<std::size_t>(type)][static_cast<std::size_t>(labels[t].decided_by[ju])];
+        }
+      }
+  }
+  return r;
 }
 
 }  // namespace confidence_test

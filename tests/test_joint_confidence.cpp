@@ -54,12 +54,7 @@ std::vector<Frame> mirrored(const Skeleton& s, std::vector<Frame> frames) {
   return frames;
 }
 
-std::vector<ConfidenceLabels> run(JointConfidence<>& jc, const std::vector<Frame>& frames) {
-  std::vector<ConfidenceLabels> out(frames.size());
-  jc.reset();
-  for (std::size_t t = 0; t < frames.size(); ++t) jc.evaluate(frames[t], out[t]);
-  return out;
-}
+std::vector<ConfidenceLabels> run(JointConfidence<>& jc, const std::vector<Frame>& frames) { return run_labels(jc, frames); }
 
 bool is_descendant(const Skeleton& s, int j, int a) {
   for (int k = s.parent(j); k >= 0; k = s.parent(k))
@@ -557,63 +552,8 @@ double allowed_false_flags_percent(const std::string& file) {
 
 /// The limit table a CMU-database user would run with: learned from the whole set
 /// (percentile 99.9 + 10 degrees, rig artefacts screened) united with the literature table.
-LimitTable database_limits(const Skeleton& s, const std::vector<Motion>& motions) {
-  LearnOptions options;
-  options.widen_only = true;
-  return LimitTable::learn(s, motions, LimitTable::defaults_for(s), options);
-}
-
-struct CleanFigures {
-  long evaluated = 0, flagged = 0, defect = 0, defect_flagged = 0;
-  long low_runs = 0, short_runs = 0;  ///< runs of consecutive low frames per joint; those under 3 frames (flicker)
-};
-
-std::map<std::string, CleanFigures> clean_figures(const std::vector<std::string>& files) {
-  std::vector<Motion> native, motions;
-  for (const std::string& f : files) {
-    native.push_back(load_cmu_native(f));
-    motions.push_back(at_30fps(native.back()));
-  }
-  const Skeleton& s = motions.front().skeleton;
-  const LimitTable limits = database_limits(s, motions);
-  std::map<std::string, CleanFigures> out;
-  JointConfidence<> jc(s, limits);
-  for (std::size_t k = 0; k < motions.size(); ++k) {
-    const std::vector<std::vector<bool>> defects = defect_mask(native[k], motions[k]);
-    const std::vector<ConfidenceLabels> labels = run(jc, to_frames(motions[k]));
-    CleanFigures& fig = out[base_name(files[k])];
-    for (int j = 0; j < s.joint_count(); ++j) {
-      if (!jc.evaluated(j)) continue;
-      int run_length = 0;
-      for (std::size_t t = 0; t <= labels.size(); ++t) {
-        const bool low = t < labels.size() && labels[t].label[static_cast<std::size_t>(j)] != Label::confident;
-        if (low) {
-          ++run_length;
-        } else if (run_length > 0) {
-          ++fig.low_runs;
-          // a run cut by the end of the clip is not flicker
-          fig.short_runs += run_length < 3 && t < labels.size();
-          run_length = 0;
-        }
-      }
-    }
-    for (std::size_t t = 0; t < labels.size(); ++t)
-      for (int j = 0; j < s.joint_count(); ++j) {
-        if (!labels[t].evaluated[static_cast<std::size_t>(j)]) continue;
-        if (defects[t][static_cast<std::size_t>(j)]) {
-          ++fig.defect;
-          fig.defect_flagged += labels[t].label[static_cast<std::size_t>(j)] != Label::confident;
-          continue;
-        }
-        ++fig.evaluated;
-        fig.flagged += labels[t].label[static_cast<std::size_t>(j)] != Label::confident;
-      }
-  }
-  return out;
-}
-
 void check_clean(const std::vector<std::string>& files, const char* title) {
-  const std::map<std::string, CleanFigures> figs = clean_figures(files);
+  const std::map<std::string, CleanFigures> figs = clean_figures(files, OperatingPoint{});
   long ev = 0, fl = 0, runs = 0, short_runs = 0;
   std::printf("\n%s: false flags on clean CMU motion at 30 fps (fingers, eyes and data defects aside)\n", title);
   for (const auto& [file, f] : figs) {
@@ -634,38 +574,8 @@ void check_clean(const std::vector<std::string>& files, const char* title) {
   CHECK(short_runs == 0);  // no flicker: hysteresis and holds keep every low label for 3 frames or more
 }
 
-struct Recall {
-  std::array<long, eval::kFaultTypeCount> corrupted{}, found{};
-  std::array<std::array<long, 6>, eval::kFaultTypeCount> by_cue{};
-};
-
-Recall fault_recall(const std::vector<std::string>& files, std::uint64_t seed) {
-  std::vector<Motion> motions;
-  for (const std::string& f : files) motions.push_back(at_30fps(load_cmu_native(f)));
-  const Skeleton& s = motions.front().skeleton;
-  const LimitTable limits = database_limits(s, motions);
-  JointConfidence<> jc(s, limits);
-  Recall r;
-  for (std::size_t k = 0; k < motions.size(); ++k) {
-    const eval::FaultedSequence fs = eval::inject_faults(motions[k], eval::FaultConfig(), seed + k);
-    const std::vector<ConfidenceLabels> labels = run(jc, fs.frames);
-    for (std::size_t t = 0; t < labels.size(); ++t)
-      for (int j = 0; j < s.joint_count(); ++j) {
-        const auto ju = static_cast<std::size_t>(j);
-        if (!fs.corrupted[t][ju]) continue;
-        const int type = std::max<int>(0, fs.fault_of[t][ju]);
-        ++r.corrupted[static_cast<std::size_t>(type)];
-        if (labels[t].label[ju] != Label::confident) {
-          ++r.found[static_cast<std::size_t>(type)];
-          ++r.by_cue[static_cast<std::size_t>(type)][static_cast<std::size_t>(labels[t].decided_by[ju])];
-        }
-      }
-  }
-  return r;
-}
-
 void check_recall(const std::vector<std::string>& files, const char* title) {
-  const Recall r = fault_recall(files, 20261213);
+  const Recall r = fault_recall(files, OperatingPoint{});
   long c = 0, f = 0;
   std::printf("\n%s: recall of corrupted joint-frames per fault type, and the deciding cue\n", title);
   std::printf("  %-16s %9s %7s  %7s %10s %15s %12s %9s\n", "fault", "corrupted", "recall", "sensor", "continuity", "range_of_motion", "interference", "hierarchy");
