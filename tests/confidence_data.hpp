@@ -19,6 +19,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <numeric>
 #include <string>
 #include <vector>
 
@@ -252,9 +253,14 @@ inline LimitTable database_limits(const Skeleton& s, const std::vector<Motion>& 
   return LimitTable::learn(s, motions, LimitTable::defaults_for(s), options);
 }
 
+/// 100 * part / whole, 0 for an empty whole.
+inline double percent_of(long part, long whole) { return whole > 0 ? 100.0 * static_cast<double>(part) / static_cast<double>(whole) : 0.0; }
+
 struct CleanFigures {
   long evaluated = 0, flagged = 0, defect = 0, defect_flagged = 0;
   long low_runs = 0, short_runs = 0;  ///< runs of consecutive low frames per joint; those under 3 frames (flicker)
+  /// False flags: flagged joint-frames outside the data defects, in % of those evaluated.
+  double percent() const { return percent_of(flagged, evaluated); }
 };
 
 /// False flags per file on clean clips at 30 fps: joint-frames labelled low or missing
@@ -306,6 +312,14 @@ inline std::map<std::string, CleanFigures> clean_figures(const std::vector<std::
 struct Recall {
   std::array<long, eval::kFaultTypeCount> corrupted{}, found{};
   std::array<std::array<long, 6>, eval::kFaultTypeCount> by_cue{};
+  /// Recall of one fault type (0 when it corrupted nothing).
+  double of(int type) const {
+    const auto t = static_cast<std::size_t>(type);
+    return corrupted[t] ? static_cast<double>(found[t]) / static_cast<double>(corrupted[t]) : 0.0;
+  }
+  long total_corrupted() const { return std::accumulate(corrupted.begin(), corrupted.end(), 0L); }
+  long total_found() const { return std::accumulate(found.begin(), found.end(), 0L); }
+  double overall() const { return static_cast<double>(total_found()) / static_cast<double>(std::max(1L, total_corrupted())); }
 };
 
 /// Recall of the corrupted joint-frames of eval::inject_faults (default FaultConfig),

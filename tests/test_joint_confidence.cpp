@@ -557,8 +557,8 @@ void check_clean(const std::vector<std::string>& files, const char* title) {
   long ev = 0, fl = 0, runs = 0, short_runs = 0;
   std::printf("\n%s: false flags on clean CMU motion at 30 fps (fingers, eyes and data defects aside)\n", title);
   for (const auto& [file, f] : figs) {
-    const double pct = f.evaluated ? 100.0 * static_cast<double>(f.flagged) / static_cast<double>(f.evaluated) : 0.0;
-    const double raw = 100.0 * static_cast<double>(f.flagged + f.defect_flagged) / static_cast<double>(std::max(1L, f.evaluated + f.defect));
+    const double pct = f.percent();
+    const double raw = percent_of(f.flagged + f.defect_flagged, f.evaluated + f.defect);
     std::printf("  %s  %6.3f %%  (%ld of %ld joint-frames; %ld in data defects, %ld of them flagged; %.3f %% counting them)\n", file.c_str(), pct,
                 f.flagged, f.evaluated, f.defect, f.defect_flagged, raw);
     INFO(file << ": " << pct << " %");
@@ -568,7 +568,7 @@ void check_clean(const std::vector<std::string>& files, const char* title) {
     runs += f.low_runs;
     short_runs += f.short_runs;
   }
-  const double total = 100.0 * static_cast<double>(fl) / static_cast<double>(ev);
+  const double total = percent_of(fl, ev);
   std::printf("  all %zu files  %6.3f %%; %ld runs of low frames, %ld of them shorter than 3 frames\n", figs.size(), total, runs, short_runs);
   CHECK(total <= 0.5);
   CHECK(short_runs == 0);  // no flicker: hysteresis and holds keep every low label for 3 frames or more
@@ -576,20 +576,16 @@ void check_clean(const std::vector<std::string>& files, const char* title) {
 
 void check_recall(const std::vector<std::string>& files, const char* title) {
   const Recall r = fault_recall(files, OperatingPoint{});
-  long c = 0, f = 0;
   std::printf("\n%s: recall of corrupted joint-frames per fault type, and the deciding cue\n", title);
   std::printf("  %-16s %9s %7s  %7s %10s %15s %12s %9s\n", "fault", "corrupted", "recall", "sensor", "continuity", "range_of_motion", "interference", "hierarchy");
   for (int k = 0; k < eval::kFaultTypeCount; ++k) {
     const auto ku = static_cast<std::size_t>(k);
-    const double rec = r.corrupted[ku] ? static_cast<double>(r.found[ku]) / static_cast<double>(r.corrupted[ku]) : 0.0;
-    std::printf("  %-16s %9ld %7.3f  %7ld %10ld %15ld %12ld %9ld\n", eval::to_string(static_cast<eval::FaultType>(k)), r.corrupted[ku], rec,
+    std::printf("  %-16s %9ld %7.3f  %7ld %10ld %15ld %12ld %9ld\n", eval::to_string(static_cast<eval::FaultType>(k)), r.corrupted[ku], r.of(k),
                 r.by_cue[ku][1], r.by_cue[ku][2], r.by_cue[ku][3], r.by_cue[ku][4], r.by_cue[ku][5]);
-    c += r.corrupted[ku];
-    f += r.found[ku];
     CHECK(r.corrupted[ku] > 0);
   }
-  const double overall = static_cast<double>(f) / static_cast<double>(c);
-  std::printf("  overall recall %.3f (%ld of %ld)\n", overall, f, c);
+  const double overall = r.overall();
+  std::printf("  overall recall %.3f (%ld of %ld)\n", overall, r.total_found(), r.total_corrupted());
   CHECK(overall >= 0.9);
 }
 

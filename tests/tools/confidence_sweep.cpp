@@ -73,27 +73,21 @@ int main(int argc, char** argv) {
   for (const auto& [file, f] : clean) {
     evaluated += f.evaluated;
     flagged += f.flagged;
-    const double pct = f.evaluated ? 100.0 * static_cast<double>(f.flagged) / static_cast<double>(f.evaluated) : 0.0;
-    if (pct > 0.5) {
+    if (f.percent() > 0.5) {
       ++over;
       char b[64];
-      std::snprintf(b, sizeof b, " %s %.2f", file.c_str(), pct);
+      std::snprintf(b, sizeof b, " %s %.2f", file.c_str(), f.percent());
       above += b;
     }
   }
   const Recall r = fault_recall(files, op);
-  long corrupted = 0, found = 0;
   std::string per_type;
   for (int k = 0; k < eval::kFaultTypeCount; ++k) {
-    const auto ku = static_cast<std::size_t>(k);
-    corrupted += r.corrupted[ku];
-    found += r.found[ku];
     char b[64];
-    std::snprintf(b, sizeof b, " %s %.3f", eval::to_string(static_cast<eval::FaultType>(k)),
-                  r.corrupted[ku] ? static_cast<double>(r.found[ku]) / static_cast<double>(r.corrupted[ku]) : 0.0);
+    std::snprintf(b, sizeof b, " %s %.3f", eval::to_string(static_cast<eval::FaultType>(k)), r.of(k));
     per_type += b;
   }
-  std::printf("clean %.3f %%, %d of %zu files above 0.5 %%:%s | recall %.3f:%s\n", 100.0 * static_cast<double>(flagged) / static_cast<double>(std::max(1L, evaluated)),
-              over, files.size(), above.c_str(), static_cast<double>(found) / static_cast<double>(std::max(1L, corrupted)), per_type.c_str());
+  std::printf("clean %.3f %%, %d of %zu files above 0.5 %%:%s | recall %.3f:%s\n", percent_of(flagged, evaluated), over, files.size(),
+              above.c_str(), r.overall(), per_type.c_str());
   return 0;
 }
