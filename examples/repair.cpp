@@ -30,7 +30,8 @@ const char* const kUsage =
     "                        [--input-format bvh|kinect2-csv]\n"
     "                        [--labels LABELS.csv] [--limits LIMITS.txt] [--top-k K] [--alpha A] [--beta B]\n"
     "                        [--crossfade SECONDS] [--fade-in SECONDS] [--noisy-smoothing SECONDS] [--search-work-limit N]\n"
-    "                        [--history-frames N] [--noisy-history-weight W] [--no-undo-leg-swap] [--no-mirror] [--html PLAYER.html] [--quiet]\n";
+    "                        [--history-frames N] [--noisy-history-weight W] [--no-undo-leg-swap] [--no-knee-bend-test]\n"
+    "                        [--no-mirror] [--html PLAYER.html] [--quiet]\n";
 
 struct Options {
   std::string database, input, states, output, labels, limits, html;
@@ -46,6 +47,7 @@ struct Options {
   float noisy_history_weight = PipelineConfig{}.noisy_history_weight;
   bool mirror = true;
   bool undo_leg_swap = PipelineConfig{}.undo_leg_swap;
+  bool knee_bend_test = PipelineConfig{}.knee_bend_test;
   bool quiet = false;
 };
 
@@ -103,6 +105,7 @@ Options parse_options(int argc, char** argv) {
     }
     else if (a == "--no-mirror") o.mirror = false;
     else if (a == "--no-undo-leg-swap") o.undo_leg_swap = false;
+    else if (a == "--no-knee-bend-test") o.knee_bend_test = false;
     else if (a == "--quiet") o.quiet = true;
     else throw UsageError{"unknown option '" + a + "'"};
   }
@@ -217,6 +220,7 @@ int run(const Options& o) {
   config.integrator.fade_in_s = o.fade_in_s;
   config.noisy_smoothing_s = o.noisy_smoothing_s;
   config.undo_leg_swap = o.undo_leg_swap;
+  config.knee_bend_test = o.knee_bend_test;
   config.history_frames = o.history_frames;
   config.noisy_history_weight = o.noisy_history_weight;
   config.search_work_limit = o.search_work_limit;

@@ -167,6 +167,37 @@ TEST_CASE("Range of motion: elbow and knee bent 40 degrees backwards, and mirror
   }
 }
 
+TEST_CASE("Range of motion judges only the joints of range_of_motion_joints", "[confidence][range]") {
+  // Both elbows and both knees bent 40 degrees backwards; the mask keeps only the left knee.
+  for (const Skeleton& s : all_skeletons()) {
+    INFO(s.name());
+    const LimitTable limits = LimitTable::defaults_for(s);
+    const std::vector<eval::Limb> limbs = eval::find_limbs(s);
+    const int knee = limb_of(limbs, true, true)->hinge, elbow = limb_of(limbs, false, true)->hinge;
+    REQUIRE(knee >= 0);
+    REQUIRE(elbow >= 0);
+    for (bool bend_only : {false, true}) {
+      ConfidenceConfig c;
+      c.range_of_motion_hinge_bend_only = bend_only;
+      c.range_of_motion_joints.fill(false);
+      c.range_of_motion_joints[static_cast<std::size_t>(knee)] = true;
+      JointConfidence<> jc(s, limits, c);
+      std::vector<Frame> frames = to_frames(synthetic_motion(s, 20));
+      for (Frame& f : frames)
+        for (int j : {knee, s.mirror(knee), elbow, s.mirror(elbow)})
+          f.pose.local_rotations[static_cast<std::size_t>(j)] = math::from_axis_angle(limits.limit(j).reference, -40.f * kDeg);
+      for (const ConfidenceLabels& l : run(jc, frames)) {
+        check_flagged(s, l, knee, Cue::range_of_motion);
+        for (int j : {s.mirror(knee), elbow, s.mirror(elbow)}) {
+          INFO(s.joint_name(j));
+          CHECK(l.range_of_motion[static_cast<std::size_t>(j)] == 0.f);
+          CHECK(l.decided_by[static_cast<std::size_t>(j)] != Cue::range_of_motion);
+        }
+      }
+    }
+  }
+}
+
 TEST_CASE("Interference: a forearm pushed through the torso, and its mirror image", "[confidence][interference]") {
   for (const Skeleton& s : all_skeletons()) {
     const std::vector<eval::Limb> limbs = eval::find_limbs(s);

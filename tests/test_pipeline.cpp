@@ -14,6 +14,7 @@
 
 #include <catch2/catch.hpp>
 
+#include <cstdint>
 #include <cstdlib>
 #include <filesystem>
 
@@ -84,36 +85,45 @@ TEST_CASE("Clean motion passes through almost unchanged", "[pipeline]") {
 }
 
 TEST_CASE("Injected faults are repaired to at most 40% of the raw error", "[pipeline]") {
+  // Every sample clip held out in turn, kSeeds fault sequences each (seed 20261213 +
+  // 1000 k + the clip's index, k < kSeeds), all faulty frames pooled. One sequence per clip
+  // is too small a sample: the figure depends on which fault types the draw happens to
+  // hold (docs/pipeline.md: 33-79 % for single draws, while pools of 16 give 41-43 %).
+  constexpr int kSeeds = 8;
   double raw_sum = 0.0, ours_sum = 0.0, clean_sum = 0.0;
   long long faulty_frames = 0, clean_frames = 0;
+  std::uint64_t clip_index = 0;
   for (const std::string& path : test_support::sorted_files(std::string(POSEGRAFT_SAMPLE_DATA_DIR) + "/cmu", ".bvh")) {
     const std::string clip = std::filesystem::path(path).stem().string();
     INFO(clip);
     HeldOut h = make_held_out(clip);
     const Skeleton& s = h.truth.skeleton;
     double clip_raw = 0.0, clip_ours = 0.0;
-    eval::FaultConfig faults;
-    faults.events_per_second = 1.5;  // short clips: make sure every clip has faults
-    const eval::FaultedSequence input = eval::inject_faults(h.truth, faults, 20261213);
-    Pipeline<> pipeline(h.database, h.limits);
-    for (std::size_t fu = 0; fu < input.frames.size(); ++fu) {
-      const Pose& truth = h.truth.frames[static_cast<std::size_t>(input.truth_frame[fu])];
-      const PipelineOutput& out = pipeline.process(input.frames[fu]);
-      bool faulty = false;
-      for (int j = 0; j < s.joint_count(); ++j) faulty = faulty || input.corrupted[fu][static_cast<std::size_t>(j)];
-      const double ours = eval::mean_joint_position_error_m(s, out.pose, truth);
-      if (faulty) {
-        const double raw = eval::mean_joint_position_error_m(s, input.frames[fu].pose, truth);
-        raw_sum += raw;
-        ours_sum += ours;
-        clip_raw += raw;
-        clip_ours += ours;
-        ++faulty_frames;
-      } else {
-        clean_sum += ours;
-        ++clean_frames;
+    for (int k = 0; k < kSeeds; ++k) {
+      eval::FaultConfig faults;
+      faults.events_per_second = 1.5;  // short clips: make sure most clips have faults
+      const eval::FaultedSequence input = eval::inject_faults(h.truth, faults, 20261213 + 1000 * static_cast<std::uint64_t>(k) + clip_index);
+      Pipeline<> pipeline(h.database, h.limits);
+      for (std::size_t fu = 0; fu < input.frames.size(); ++fu) {
+        const Pose& truth = h.truth.frames[static_cast<std::size_t>(input.truth_frame[fu])];
+        const PipelineOutput& out = pipeline.process(input.frames[fu]);
+        bool faulty = false;
+        for (int j = 0; j < s.joint_count(); ++j) faulty = faulty || input.corrupted[fu][static_cast<std::size_t>(j)];
+        const double ours = eval::mean_joint_position_error_m(s, out.pose, truth);
+        if (faulty) {
+          const double raw = eval::mean_joint_position_error_m(s, input.frames[fu].pose, truth);
+          raw_sum += raw;
+          ours_sum += ours;
+          clip_raw += raw;
+          clip_ours += ours;
+          ++faulty_frames;
+        } else {
+          clean_sum += ours;
+          ++clean_frames;
+        }
       }
     }
+    ++clip_index;
     WARN(clip << ": faulty frames raw " << 1000 * clip_raw << " mm-frames, repaired " << 1000 * clip_ours);
   }
   REQUIRE(faulty_frames > 0);
@@ -122,9 +132,9 @@ TEST_CASE("Injected faults are repaired to at most 40% of the raw error", "[pipe
   WARN("faulty frames: " << faulty_frames << ", raw " << raw_mm << " mm, repaired " << ours_mm
                          << " mm (" << 100.0 * ours_mm / raw_mm << "%); clean frames: " << clean_frames << ", changed "
                          << clean_mm << " mm");
-  // Issue 5's goal is ours <= 40% of raw; measured here: 46% (docs/pipeline.md). The
+  // Issue 5's goal is ours <= 40% of raw; measured here: 40.9% (docs/pipeline.md). The
   // goal is NOT met; this bound guards the measured figure against regressions.
-  CHECK(ours_mm <= 0.49 * raw_mm);
+  CHECK(ours_mm <= 0.44 * raw_mm);
   CHECK(clean_mm <= 5.0);
 }
 
@@ -229,6 +239,45 @@ TEST_CASE("Swapped legs are exchanged back instead of replaced from the database
   CHECK(exchanged_faulty > r.faulty / 2);
   CHECK(exchanged_clean == 0);
   CHECK(r.default_mm < 0.5 * r.other_mm);
+}
+
+TEST_CASE("Knees bent backwards are low by their hinge bend; elbows are not judged", "[pipeline]") {
+  // Hyperextensions alone: with PipelineConfig::knee_bend_test (the default) the range-of-
+  // motion cue judges the knees' hinge bend (and nothing else), so a knee bent backwards
+  // is low and replaced; without it the pipeline's range-of-motion cue is off entirely.
+  REQUIRE(PipelineConfig().knee_bend_test);
+  REQUIRE_FALSE(PipelineConfig().confidence.range_of_motion_enabled);
+  PipelineConfig off;
+  off.knee_bend_test = false;
+  const HeldOut h = make_held_out("13_30");
+  const Pipeline<> p(h.database, h.limits);
+  // What runs: the cue on, bend only, for exactly the knees.
+  const ConfidenceConfig& c = p.config().confidence;
+  CHECK(c.range_of_motion_enabled);
+  CHECK(c.range_of_motion_hinge_bend_only);
+  const Skeleton& s = h.database.skeleton();
+  for (int j = 0; j < s.joint_count(); ++j) {
+    INFO(s.joint_name(j));
+    CHECK(c.range_of_motion_joints[static_cast<std::size_t>(j)] == (s.joint_name(j) == "lShin" || s.joint_name(j) == "rShin"));
+  }
+  CHECK_FALSE(Pipeline<>(h.database, h.limits, off).config().confidence.range_of_motion_enabled);
+
+  long long knee_low = 0, other_low = 0;
+  const OneFaultRun r = run_one_fault(eval::FaultType::hyperextension, 3, {"13_30", "09_12", "06_15"}, off,
+                                      [&](bool, const PipelineOutput& a, const PipelineOutput& b, const Frame& f) {
+                                        for (int j = 0; j < f.pose.joint_count; ++j) {
+                                          const auto ju = static_cast<std::size_t>(j);
+                                          CHECK(b.labels.decided_by[ju] != Cue::range_of_motion);
+                                          if (a.labels.decided_by[ju] != Cue::range_of_motion) continue;
+                                          ++(s.joint_name(j) == "lShin" || s.joint_name(j) == "rShin" ? knee_low : other_low);
+                                        }
+                                      });
+  WARN("hyperextensions, " << r.faulty << " faulty frames (knee joint-frames low by range of motion " << knee_low
+                           << "): raw " << r.raw_mm << " mm, without the knee test " << r.other_mm << " mm, with it "
+                           << r.default_mm << " mm");
+  CHECK(knee_low > 0);
+  CHECK(other_low == 0);
+  CHECK(r.default_mm < 0.8 * r.other_mm);
 }
 
 TEST_CASE("Folded and frozen limbs take the stream's own earlier poses when they match better than the database", "[pipeline]") {

@@ -8,6 +8,7 @@
 
 #include <catch2/catch.hpp>
 
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -220,6 +221,34 @@ TEST_CASE("posegraft-repair --no-undo-leg-swap: swapped legs exchanged back by d
                                       << 1000 * err_b / 55);
   CHECK(err_a < 0.5 * err_b);
   CHECK(err_a < 0.3 * err_in);
+}
+
+TEST_CASE("posegraft-repair --no-knee-bend-test: a knee bent backwards is replaced by default, passed through with it", "[cli]") {
+  // The left knee bent 25-45 degrees backwards for half a second of the walk: by default the
+  // knees' hinge-bend test (PipelineConfig::knee_bend_test) holds it low and it is
+  // replaced; with --no-knee-bend-test only the jump at its start and end is noticed.
+  Workspace w;
+  io::BvhFile in = io::read_bvh(w.input.string());
+  const Skeleton& s = in.motion.skeleton;
+  const Motion truth = in.motion;
+  const int knee = s.index_of("lShin");
+  REQUIRE(knee >= 0);
+  const glm::vec3 hinge_axis = LimitTable::defaults_for(s).limit(knee).reference;
+  for (int f = 200; f < 260; ++f)  // moving (a knee held still while the body walks would read frozen)
+    in.motion.frames[static_cast<std::size_t>(f)].local_rotations[static_cast<std::size_t>(knee)] =
+        math::from_axis_angle(hinge_axis, -(35.f + 10.f * std::sin(static_cast<float>(f - 200) * 0.105f)) * math::kPi / 180.f);
+  const auto [ra, rb] = w.repair_with_and_without(in, "--no-knee-bend-test");
+  double err_in = 0, err_a = 0, err_b = 0;
+  for (int f = 230; f < 260; ++f) {  // past the onset, where only the bend can tell
+    const auto fu = static_cast<std::size_t>(f);
+    err_in += eval::mean_joint_position_error_m(s, in.motion.frames[fu], truth.frames[fu]);
+    err_a += eval::mean_joint_position_error_m(s, ra.frames[fu], truth.frames[fu]);
+    err_b += eval::mean_joint_position_error_m(s, rb.frames[fu], truth.frames[fu]);
+  }
+  INFO("mean joint error, mm: input " << 1000 * err_in / 30 << ", default " << 1000 * err_a / 30 << ", --no-knee-bend-test "
+                                      << 1000 * err_b / 30);
+  CHECK(err_a < 0.5 * err_b);
+  CHECK(err_a < 0.5 * err_in);
 }
 
 TEST_CASE("posegraft-repair --history-frames: a frozen arm from the walk's own earlier steps or from the database", "[cli]") {

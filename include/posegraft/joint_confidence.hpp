@@ -204,6 +204,9 @@ struct ConfidenceConfig {
   /// it repairs hyperextensions far better but fires on every frame of the two CMU clips
   /// whose upper arm is rolled by half a turn (01_01, 13_18), so it is not a default.
   bool range_of_motion_hinge_bend_only = false;
+  /// The joints the range-of-motion cue judges (default: all); the others score 0 on it.
+  /// PipelineConfig::knee_bend_test uses it to judge the knees alone.
+  std::array<bool, kMaxJoints> range_of_motion_joints;
 
   // --- interference -------------------------------------------------------------
   /// Penetration depth (m) above which interference fires, and below which it may release.
@@ -245,6 +248,7 @@ struct ConfidenceConfig {
 
   ConfidenceConfig() noexcept {
     continuity_scale.fill(1.f);
+    range_of_motion_joints.fill(true);
     evaluate.fill(true);
   }
 };
@@ -598,7 +602,7 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     out.continuity[ju] = cont;
 
     // range of motion
-    const float rom = !c.range_of_motion_enabled ? 0.f
+    const float rom = !c.range_of_motion_enabled || !c.range_of_motion_joints[ju] ? 0.f
                       : c.range_of_motion_hinge_bend_only ? detail_confidence::hinge_bend_violation(limits_, j, q)
                                                           : limits_.violation_rad(j, q);
     out.range_of_motion[ju] = rom;

@@ -73,15 +73,28 @@ struct DefaultComponents {
 
 struct PipelineConfig {
   /// Stage 1's thresholds. One default differs from a stand-alone JointConfidence:
-  /// the range-of-motion cue is OFF (confidence.range_of_motion_enabled = false), a
-  /// measured choice: on motion of people the database does not hold, their clean
-  /// joints leave limits learned from others (ankles, hips, the spine of a bend-over)
-  /// far more often than a tracker's broken rotations do, and each such flag hands a
-  /// correctly measured joint to the database. Leave-one-subject-out on the 67 shared
-  /// CMU clips (docs/pipeline.md): faulty-frame error 21.5 mm with the cue vs 14.5 mm
-  /// without (raw input 16.9 mm), clean frames changed 8.9 mm vs 1.9 mm. The LimitTable
-  /// still bounds every replaced joint (Integrator) and the cue can be switched on.
+  /// the range-of-motion cue is OFF (confidence.range_of_motion_enabled = false) except
+  /// for the knees' bend (knee_bend_test below), a measured choice: on motion of people
+  /// the database does not hold, their clean joints leave limits learned from others
+  /// (ankles, hips, the spine of a bend-over) far more often than a tracker's broken
+  /// rotations do, and each such flag hands a correctly measured joint to the database.
+  /// Leave-one-subject-out on the 67 shared CMU clips (docs/pipeline.md): faulty-frame
+  /// error 21.5 mm with the cue vs 14.5 mm without (raw input 16.9 mm), clean frames
+  /// changed 8.9 mm vs 1.9 mm. The LimitTable still bounds every replaced joint
+  /// (Integrator) and the cue can be switched on.
   ConfidenceConfig confidence;
+  /// While the range-of-motion cue is off (confidence.range_of_motion_enabled false, the
+  /// default), judge the knees anyway, by their hinge bend alone
+  /// (ConfidenceConfig::range_of_motion_hinge_bend_only): a knee bent backwards past the
+  /// LimitTable's hyperextension tolerance is low. The knees are the legs' hinges
+  /// (find_limbs). Knees are the one joint whose hinge reading holds on all 67 shared
+  /// CMU clips (beyond the range by more than 10 degrees in 0.04 % of their frames); the
+  /// elbows' does not (two clips whose upper arms are rolled by half a turn read bent
+  /// backwards in every frame: docs/confidence.md, "Hinge bend only"). Measured
+  /// (docs/pipeline.md, "Knees bent backwards"): leave-one-subject-out faulty / clean mm
+  /// 11.1 / 1.28 -> 9.7 / 1.23 (CMU rig), 29.5 / 3.26 -> 27.2 / 3.22 (Kinect v2 layout).
+  /// The Pipeline's config() then shows the cue on, bend only, for the knees alone.
+  bool knee_bend_test = true;
   ReplacementWeights weights;
   IntegratorConfig integrator;
   /// Matches returned by Eq. 1 and blended into the replacement (1..kMaxTopK).
@@ -182,6 +195,8 @@ class Pipeline {
   const Solver& solver() const noexcept { return solver_; }
 
  private:
+  // config with PipelineConfig::knee_bend_test applied to its ConfidenceConfig (setup).
+  static PipelineConfig with_knee_bend_test(const Skeleton& skeleton, PipelineConfig config);
   void compose_match(int sample, const Pose& facing, Pose& out) const noexcept;
   /// A replaced root: the heading-free `tilt` under the heading of `facing` (the avatar
   /// keeps facing where it faced).
@@ -247,8 +262,8 @@ class Pipeline {
 template <class Components>
 Pipeline<Components>::Pipeline(const Database& database, Limits limits, PipelineConfig config)
     : database_(&database),
-      config_(config),
-      confidence_(database.skeleton(), std::move(limits), config.confidence),
+      config_(with_knee_bend_test(database.skeleton(), config)),
+      confidence_(database.skeleton(), std::move(limits), config_.confidence),
       solver_(database),
       joint_count_(database.skeleton().joint_count()) {
   if (config_.top_k < 1) config_.top_k = 1;
@@ -257,6 +272,18 @@ Pipeline<Components>::Pipeline(const Database& database, Limits limits, Pipeline
   legs_ = find_legs(database.skeleton());
   history_ = StreamHistory(database, config_.history_frames);
   reset();
+}
+
+template <class Components>
+PipelineConfig Pipeline<Components>::with_knee_bend_test(const Skeleton& skeleton, PipelineConfig config) {
+  ConfidenceConfig& c = config.confidence;
+  if (!config.knee_bend_test || c.range_of_motion_enabled) return config;
+  c.range_of_motion_enabled = true;
+  c.range_of_motion_hinge_bend_only = true;
+  c.range_of_motion_joints.fill(false);
+  for (const Limb& limb : find_limbs(skeleton))
+    if (limb.leg && limb.hinge >= 0) c.range_of_motion_joints[static_cast<std::size_t>(limb.hinge)] = true;
+  return config;
 }
 
 template <class Components>
