@@ -89,6 +89,14 @@ struct Workspace {
   }
 };
 
+/// Mean joint position error (mm) of `m` against `truth` over frames [first, last).
+double mean_error_mm(const Skeleton& s, const Motion& m, const Motion& truth, int first, int last) {
+  double sum = 0.0;
+  for (int f = first; f < last; ++f)
+    sum += eval::mean_joint_position_error_m(s, m.frames[static_cast<std::size_t>(f)], truth.frames[static_cast<std::size_t>(f)]);
+  return 1000.0 * sum / (last - first);
+}
+
 int line_count(const std::string& s) { return static_cast<int>(std::count(s.begin(), s.end(), '\n')); }
 
 }  // namespace
@@ -210,15 +218,9 @@ TEST_CASE("posegraft-repair --no-undo-leg-swap: swapped legs exchanged back by d
   REQUIRE_FALSE(legs.empty());
   for (int f = 200; f < 260; ++f) exchange_legs(s, legs, in.motion.frames[static_cast<std::size_t>(f)]);
   const auto [ra, rb] = w.repair_with_and_without(in, "--no-undo-leg-swap");
-  double err_in = 0, err_a = 0, err_b = 0;
-  for (int f = 205; f < 260; ++f) {
-    const auto fu = static_cast<std::size_t>(f);
-    err_in += eval::mean_joint_position_error_m(s, in.motion.frames[fu], truth.frames[fu]);
-    err_a += eval::mean_joint_position_error_m(s, ra.frames[fu], truth.frames[fu]);
-    err_b += eval::mean_joint_position_error_m(s, rb.frames[fu], truth.frames[fu]);
-  }
-  INFO("mean joint error, mm: input " << 1000 * err_in / 55 << ", default " << 1000 * err_a / 55 << ", --no-undo-leg-swap "
-                                      << 1000 * err_b / 55);
+  const double err_in = mean_error_mm(s, in.motion, truth, 205, 260), err_a = mean_error_mm(s, ra, truth, 205, 260),
+               err_b = mean_error_mm(s, rb, truth, 205, 260);
+  INFO("mean joint error, mm: input " << err_in << ", default " << err_a << ", --no-undo-leg-swap " << err_b);
   CHECK(err_a < 0.5 * err_b);
   CHECK(err_a < 0.3 * err_in);
 }
@@ -238,15 +240,10 @@ TEST_CASE("posegraft-repair --no-knee-bend-test: a knee bent backwards is replac
     in.motion.frames[static_cast<std::size_t>(f)].local_rotations[static_cast<std::size_t>(knee)] =
         math::from_axis_angle(hinge_axis, -(35.f + 10.f * std::sin(static_cast<float>(f - 200) * 0.105f)) * math::kPi / 180.f);
   const auto [ra, rb] = w.repair_with_and_without(in, "--no-knee-bend-test");
-  double err_in = 0, err_a = 0, err_b = 0;
-  for (int f = 230; f < 260; ++f) {  // past the onset, where only the bend can tell
-    const auto fu = static_cast<std::size_t>(f);
-    err_in += eval::mean_joint_position_error_m(s, in.motion.frames[fu], truth.frames[fu]);
-    err_a += eval::mean_joint_position_error_m(s, ra.frames[fu], truth.frames[fu]);
-    err_b += eval::mean_joint_position_error_m(s, rb.frames[fu], truth.frames[fu]);
-  }
-  INFO("mean joint error, mm: input " << 1000 * err_in / 30 << ", default " << 1000 * err_a / 30 << ", --no-knee-bend-test "
-                                      << 1000 * err_b / 30);
+  // frames 230-259: past the onset, where only the bend can tell
+  const double err_in = mean_error_mm(s, in.motion, truth, 230, 260), err_a = mean_error_mm(s, ra, truth, 230, 260),
+               err_b = mean_error_mm(s, rb, truth, 230, 260);
+  INFO("mean joint error, mm: input " << err_in << ", default " << err_a << ", --no-knee-bend-test " << err_b);
   CHECK(err_a < 0.5 * err_b);
   CHECK(err_a < 0.5 * err_in);
 }
@@ -270,16 +267,9 @@ TEST_CASE("posegraft-repair --history-frames: a frozen arm from the walk's own e
       in.motion.frames[static_cast<std::size_t>(f)].local_rotations[ju] = in.motion.frames[static_cast<std::size_t>(first)].local_rotations[ju];
   }
   const auto [ra, rb] = w.repair_with_and_without(in, "--history-frames 0");
-  double err_in = 0, err_a = 0, err_b = 0;
-  for (int f = first; f < last; ++f) {
-    const auto fu = static_cast<std::size_t>(f);
-    err_in += eval::mean_joint_position_error_m(s, in.motion.frames[fu], truth.frames[fu]);
-    err_a += eval::mean_joint_position_error_m(s, ra.frames[fu], truth.frames[fu]);
-    err_b += eval::mean_joint_position_error_m(s, rb.frames[fu], truth.frames[fu]);
-  }
-  const double n = last - first;
-  INFO("mean joint error, mm: input " << 1000 * err_in / n << ", default " << 1000 * err_a / n << ", --history-frames 0 "
-                                      << 1000 * err_b / n);
+  const double err_in = mean_error_mm(s, in.motion, truth, first, last), err_a = mean_error_mm(s, ra, truth, first, last),
+               err_b = mean_error_mm(s, rb, truth, first, last);
+  INFO("mean joint error, mm: input " << err_in << ", default " << err_a << ", --history-frames 0 " << err_b);
   CHECK(err_a < err_b);
   CHECK(err_a < 0.7 * err_in);
 
