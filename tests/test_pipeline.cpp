@@ -256,9 +256,10 @@ TEST_CASE("Knees bent backwards are low by their hinge bend; elbows are not judg
   CHECK(c.range_of_motion_enabled);
   CHECK(c.range_of_motion_hinge_bend_only);
   const Skeleton& s = h.database.skeleton();
+  const auto is_knee = [&](int j) { return s.joint_name(j) == "lShin" || s.joint_name(j) == "rShin"; };  // the CMU rig's knees
   for (int j = 0; j < s.joint_count(); ++j) {
     INFO(s.joint_name(j));
-    CHECK(c.range_of_motion_joints[static_cast<std::size_t>(j)] == (s.joint_name(j) == "lShin" || s.joint_name(j) == "rShin"));
+    CHECK(c.range_of_motion_joints[static_cast<std::size_t>(j)] == is_knee(j));
   }
   CHECK_FALSE(Pipeline<>(h.database, h.limits, off).config().confidence.range_of_motion_enabled);
 
@@ -269,7 +270,7 @@ TEST_CASE("Knees bent backwards are low by their hinge bend; elbows are not judg
                                           const auto ju = static_cast<std::size_t>(j);
                                           CHECK(b.labels.decided_by[ju] != Cue::range_of_motion);
                                           if (a.labels.decided_by[ju] != Cue::range_of_motion) continue;
-                                          ++(s.joint_name(j) == "lShin" || s.joint_name(j) == "rShin" ? knee_low : other_low);
+                                          ++(is_knee(j) ? knee_low : other_low);
                                         }
                                       });
   WARN("hyperextensions, " << r.faulty << " faulty frames (knee joint-frames low by range of motion " << knee_low

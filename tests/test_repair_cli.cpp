@@ -97,6 +97,16 @@ double mean_error_mm(const Skeleton& s, const Motion& m, const Motion& truth, in
   return 1000.0 * sum / (last - first);
 }
 
+/// mean_error_mm of the edited input and of the two repairs (default, with an option).
+struct ThreeErrors {
+  double input, with_default, with_option;
+};
+ThreeErrors three_errors_mm(const Skeleton& s, const Motion& input, const std::pair<Motion, Motion>& repairs, const Motion& truth,
+                            int first, int last) {
+  return {mean_error_mm(s, input, truth, first, last), mean_error_mm(s, repairs.first, truth, first, last),
+          mean_error_mm(s, repairs.second, truth, first, last)};
+}
+
 int line_count(const std::string& s) { return static_cast<int>(std::count(s.begin(), s.end(), '\n')); }
 
 }  // namespace
@@ -217,9 +227,7 @@ TEST_CASE("posegraft-repair --no-undo-leg-swap: swapped legs exchanged back by d
   const LegPair legs = find_legs(s);
   REQUIRE_FALSE(legs.empty());
   for (int f = 200; f < 260; ++f) exchange_legs(s, legs, in.motion.frames[static_cast<std::size_t>(f)]);
-  const auto [ra, rb] = w.repair_with_and_without(in, "--no-undo-leg-swap");
-  const double err_in = mean_error_mm(s, in.motion, truth, 205, 260), err_a = mean_error_mm(s, ra, truth, 205, 260),
-               err_b = mean_error_mm(s, rb, truth, 205, 260);
+  const auto [err_in, err_a, err_b] = three_errors_mm(s, in.motion, w.repair_with_and_without(in, "--no-undo-leg-swap"), truth, 205, 260);
   INFO("mean joint error, mm: input " << err_in << ", default " << err_a << ", --no-undo-leg-swap " << err_b);
   CHECK(err_a < 0.5 * err_b);
   CHECK(err_a < 0.3 * err_in);
@@ -239,10 +247,8 @@ TEST_CASE("posegraft-repair --no-knee-bend-test: a knee bent backwards is replac
   for (int f = 200; f < 260; ++f)  // moving (a knee held still while the body walks would read frozen)
     in.motion.frames[static_cast<std::size_t>(f)].local_rotations[static_cast<std::size_t>(knee)] =
         math::from_axis_angle(hinge_axis, -(35.f + 10.f * std::sin(static_cast<float>(f - 200) * 0.105f)) * math::kPi / 180.f);
-  const auto [ra, rb] = w.repair_with_and_without(in, "--no-knee-bend-test");
   // frames 230-259: past the onset, where only the bend can tell
-  const double err_in = mean_error_mm(s, in.motion, truth, 230, 260), err_a = mean_error_mm(s, ra, truth, 230, 260),
-               err_b = mean_error_mm(s, rb, truth, 230, 260);
+  const auto [err_in, err_a, err_b] = three_errors_mm(s, in.motion, w.repair_with_and_without(in, "--no-knee-bend-test"), truth, 230, 260);
   INFO("mean joint error, mm: input " << err_in << ", default " << err_a << ", --no-knee-bend-test " << err_b);
   CHECK(err_a < 0.5 * err_b);
   CHECK(err_a < 0.5 * err_in);
@@ -266,9 +272,7 @@ TEST_CASE("posegraft-repair --history-frames: a frozen arm from the walk's own e
     for (int f = first; f < last; ++f)
       in.motion.frames[static_cast<std::size_t>(f)].local_rotations[ju] = in.motion.frames[static_cast<std::size_t>(first)].local_rotations[ju];
   }
-  const auto [ra, rb] = w.repair_with_and_without(in, "--history-frames 0");
-  const double err_in = mean_error_mm(s, in.motion, truth, first, last), err_a = mean_error_mm(s, ra, truth, first, last),
-               err_b = mean_error_mm(s, rb, truth, first, last);
+  const auto [err_in, err_a, err_b] = three_errors_mm(s, in.motion, w.repair_with_and_without(in, "--history-frames 0"), truth, first, last);
   INFO("mean joint error, mm: input " << err_in << ", default " << err_a << ", --history-frames 0 " << err_b);
   CHECK(err_a < err_b);
   CHECK(err_a < 0.7 * err_in);
