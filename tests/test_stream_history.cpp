@@ -10,11 +10,15 @@
 
 #include <catch2/catch.hpp>
 
+#include <array>
 #include <cmath>
+#include <cstdlib>
 #include <deque>
 #include <limits>
 #include <random>
 #include <string>
+#include <utility>
+#include <vector>
 
 using namespace posegraft;
 
@@ -157,6 +161,84 @@ TEST_CASE("StreamHistory finds the brute-force argmin over exactly the frames it
   CHECK(queries > 200);
 }
 
+TEST_CASE("StreamHistory::nearest_k takes the nearest entries that lie apart in time, as a brute-force greedy reference does", "[stream_history]") {
+  // A wrapped ring with random trust masks; per query the reference costs every entry that
+  // serves it, then repeatedly takes the cheapest entry and rules out those closer than
+  // `separation` frames to it.
+  const Setup& s = setup();
+  const int n = s.motion.frame_count();
+  const int capacity = 60;
+  StreamHistory h(s.db, capacity);
+  struct Held {
+    long long frame;
+    int source;
+    StreamHistory::Mask trusted;
+  };
+  std::deque<Held> held;
+  std::mt19937 rng(11);
+  long long frame = 0;
+  int checked = 0, separated = 0;
+  for (int step = 0; step < 300; ++step) {
+    const int source = static_cast<int>(rng() % static_cast<unsigned>(n));
+    StreamHistory::Mask trusted;
+    trusted.set();
+    if (rng() % 4 == 0) trusted.reset(rng() % static_cast<unsigned>(s.motion.skeleton.joint_count()));
+    h.push(s.motion.frames[static_cast<std::size_t>(source)], frame, trusted);
+    held.push_back({frame, source, trusted});
+    if (static_cast<int>(held.size()) > capacity) held.pop_front();
+    frame += 1 + static_cast<long long>(rng() % 3);
+    if (step % 3 != 0) continue;
+
+    const Pose& p = s.motion.frames[static_cast<std::size_t>(rng() % static_cast<unsigned>(n))];
+    std::array<bool, kMaxJoints> confident{};
+    StreamHistory::Mask required;
+    for (int j = 0; j < p.joint_count; ++j) {
+      confident[static_cast<std::size_t>(j)] = rng() % 4 != 0;
+      if (confident[static_cast<std::size_t>(j)] && s.db.feature_block(j) >= 0) required.set(static_cast<std::size_t>(j));
+    }
+    const ReplacementWeights w;
+    h.prepare(p, confident, w);
+    std::vector<std::pair<double, long long>> ref;  // (cost, frame) of the entries that serve the query
+    for (const Held& e : held)
+      if ((e.trusted & required) == required)
+        ref.emplace_back(reference_cost(s.db, p, s.motion.frames[static_cast<std::size_t>(e.source)], confident, w), e.frame);
+    const int k = 1 + static_cast<int>(rng() % static_cast<unsigned>(kMaxTopK));
+    const long long separation = std::array<long long, 4>{0, 1, 6, 25}[rng() % 4];
+    std::vector<std::pair<double, long long>> want;
+    std::vector<bool> out(ref.size(), false);
+    while (static_cast<int>(want.size()) < k) {
+      int best = -1;
+      for (std::size_t i = 0; i < ref.size(); ++i)
+        if (!out[i] && (best < 0 || ref[i].first < ref[static_cast<std::size_t>(best)].first)) best = static_cast<int>(i);
+      if (best < 0) break;
+      want.push_back(ref[static_cast<std::size_t>(best)]);
+      for (std::size_t i = 0; i < ref.size(); ++i)
+        if (std::llabs(ref[i].second - want.back().second) < separation) out[i] = true;
+      out[static_cast<std::size_t>(best)] = true;
+    }
+
+    std::array<int, kMaxTopK> slots{};
+    std::array<float, kMaxTopK> costs{};
+    const int got = h.nearest_k(k, separation, slots.data(), costs.data());
+    REQUIRE(got == static_cast<int>(want.size()));
+    for (int i = 0; i < got; ++i) {
+      CHECK(h.frame(slots[static_cast<std::size_t>(i)]) == want[static_cast<std::size_t>(i)].second);
+      CHECK(costs[static_cast<std::size_t>(i)] == Approx(want[static_cast<std::size_t>(i)].first).margin(1e-4).epsilon(1e-4));
+      if (i > 0) CHECK(costs[static_cast<std::size_t>(i)] >= costs[static_cast<std::size_t>(i) - 1]);
+      for (int a = 0; a < i; ++a) CHECK(std::llabs(h.frame(slots[static_cast<std::size_t>(i)]) - h.frame(slots[static_cast<std::size_t>(a)])) >= separation);
+    }
+    if (got > 0) {
+      float cost = 0.f;
+      CHECK(h.nearest(std::numeric_limits<float>::infinity(), cost) == slots[0]);
+      CHECK(cost == costs[0]);
+    }
+    ++checked;
+    if (separation > 1 && got > 1) ++separated;
+  }
+  CHECK(checked >= 100);
+  CHECK(separated >= 10);
+}
+
 TEST_CASE("StreamHistory: the feature does not depend on the quaternions' signs; reset and capacity 0", "[stream_history]") {
   const Setup& s = setup();
   const Pose& p = s.motion.frames[10];
@@ -188,7 +270,7 @@ TEST_CASE("StreamHistory: the feature does not depend on the quaternions' signs;
   CHECK(none.nearest(std::numeric_limits<float>::infinity(), cost) == -1);
 }
 
-TEST_CASE("StreamHistory: push, distrust, prepare and search allocate nothing", "[stream_history]") {
+TEST_CASE("StreamHistory: push, distrust, prepare, nearest and nearest_k allocate nothing", "[stream_history]") {
   const Setup& s = setup();
   StreamHistory h(s.db, 64);
   std::array<bool, kMaxJoints> confident{};
@@ -197,7 +279,7 @@ TEST_CASE("StreamHistory: push, distrust, prepare and search allocate nothing", 
   StreamHistory::Mask confident_mask;
   confident_mask.set(5);
   long allocations = 0;
-  int found = 0;
+  int found = 0, found_k = 0;
   {
     test_support::AllocationScope scope;
     for (int f = 0; f < 200; ++f) {
@@ -206,9 +288,13 @@ TEST_CASE("StreamHistory: push, distrust, prepare and search allocate nothing", 
       h.prepare(s.motion.frames[static_cast<std::size_t>(f + 1)], confident, ReplacementWeights{});
       float cost = 0.f;
       found += h.nearest(std::numeric_limits<float>::infinity(), cost) >= 0;
+      std::array<int, kMaxTopK> slots{};
+      std::array<float, kMaxTopK> costs{};
+      found_k += h.nearest_k(4, 10, slots.data(), costs.data()) >= 1;
     }
     allocations = scope.count();
   }
   CHECK(allocations == 0);
   CHECK(found > 150);
+  CHECK(found_k > 150);
 }

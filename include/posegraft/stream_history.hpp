@@ -24,13 +24,17 @@
 // turn low back from the newest entries: the Pipeline does so for the last frozen_frames
 // frames.
 //
-// Cost: one weighted distance per entry (the database's SIMD kernel with early exit),
-// e.g. 900 entries x 144 floats, a few microseconds; nothing is searched when the
-// Pipeline needs no replacement.
+// nearest_k() returns several entries that lie apart in time (other repeats of the
+// movement, not the neighbours of one moment); the Pipeline blends them
+// (PipelineConfig::history_top_k, history_separation_frames).
+//
+// Cost: one weighted distance per entry (the database's SIMD kernel; nearest() with early
+// exit), e.g. 900 entries x 144 floats: about 7 us for nearest(), 13 us for nearest_k()
+// (docs/pipeline.md); nothing is searched when the Pipeline needs no replacement.
 //
 // Thread safety: one StreamHistory per stream (it is per-stream state plus query scratch);
-// the const members may be called concurrently. Everything except the constructor and
-// assignment is noexcept and allocation-free.
+// the const members may be called concurrently (nearest_k is not const: it writes scratch).
+// Everything except the constructor and assignment is noexcept and allocation-free.
 #pragma once
 
 #include "posegraft/config.hpp"
@@ -40,6 +44,7 @@
 #include "posegraft/pose_database.hpp"
 #include "posegraft/replacement_solver.hpp"
 
+#include <algorithm>
 #include <array>
 #include <bitset>
 #include <cstddef>
@@ -102,6 +107,15 @@ class StreamHistory {
   /// or -1 when none is below the bound (or the history is empty). `cost_out` receives its cost.
   int nearest(float bound, float& cost_out) const noexcept;
 
+  /// Up to `k` entries (1 <= k <= kMaxTopK) of small prepared cost that lie at least
+  /// `separation` frames apart, chosen greedily: the nearest entry, then the nearest of
+  /// those at least `separation` frames from every entry taken, and so on (separation
+  /// <= 1: the k nearest). Writes their slots and costs in ascending cost to slots[0..n)
+  /// and costs[0..n) and returns n (0 when no entry serves the prepared query); slots[0]
+  /// is nearest()'s answer. Costs every entry in full (no early exit), into scratch of
+  /// this object: not const, so not concurrently with other calls on the same object.
+  int nearest_k(int k, long long separation, int* slots, float* costs) noexcept;
+
   /// Local rotations of the entry in `slot` (joint_count() of them, as pushed).
   const glm::quat* rotations(int slot) const noexcept {
     return rotations_.data() + static_cast<std::size_t>(slot) * static_cast<std::size_t>(joint_count_);
@@ -125,6 +139,7 @@ class StreamHistory {
   std::vector<long long> frames_;
   std::vector<Mask> masks_;
   detail::aligned_vector<float> target_, weight_;
+  std::vector<float> entry_cost_;  // nearest_k's scratch, per slot
   Mask required_;  // joints an entry must have trusted to serve the prepared query
 };
 
@@ -142,7 +157,8 @@ inline StreamHistory::StreamHistory(const PoseDatabase& database, int capacity)
       frames_(static_cast<std::size_t>(capacity_), 0),
       masks_(static_cast<std::size_t>(capacity_)),
       target_(static_cast<std::size_t>(stride_), 0.f),
-      weight_(static_cast<std::size_t>(stride_), 0.f) {}
+      weight_(static_cast<std::size_t>(stride_), 0.f),
+      entry_cost_(static_cast<std::size_t>(capacity_), 0.f) {}
 
 inline void StreamHistory::push(const Pose& pose, long long frame, const Mask& trusted) noexcept {
   if (capacity_ == 0) return;
@@ -213,6 +229,49 @@ inline int StreamHistory::nearest(float bound, float& cost_out) const noexcept {
   }
   cost_out = best_cost;
   return best;
+}
+
+inline int StreamHistory::nearest_k(int k, long long separation, int* slots, float* costs) noexcept {
+  k = std::min(std::max(k, 1), kMaxTopK);
+  const float inf = std::numeric_limits<float>::infinity();
+  // Every slot's cost (infinity: empty, or not serving the query), then k rounds of
+  // "take the cheapest, rule out its neighbours in time".
+  for (int s = 0; s < capacity_; ++s) {
+    const auto su = static_cast<std::size_t>(s);
+    entry_cost_[su] = inf;
+    if (s >= size_ && size_ < capacity_) continue;  // never written (the ring fills from slot 0)
+    if ((masks_[su] & required_) != required_) continue;
+    const float* row = rows_.data() + su * static_cast<std::size_t>(stride_);
+    entry_cost_[su] = detail::weighted_distance(row, target_.data(), weight_.data(), stride_, inf);
+  }
+  const int oldest = next_ - size_ >= 0 ? next_ - size_ : next_ - size_ + capacity_;
+  int n = 0;
+  while (n < k) {
+    int best = -1;
+    float best_cost = inf;
+    for (int i = 0, s = oldest; i < size_; ++i, s = s + 1 == capacity_ ? 0 : s + 1)  // ties: the oldest, as nearest()
+      if (entry_cost_[static_cast<std::size_t>(s)] < best_cost) {
+        best_cost = entry_cost_[static_cast<std::size_t>(s)];
+        best = s;
+      }
+    if (best < 0) break;
+    slots[n] = best;
+    costs[n] = best_cost;
+    ++n;
+    // Frame indices increase along the ring, so the entries closer than `separation`
+    // frames lie within separation - 1 positions of the one taken.
+    const long long at = frames_[static_cast<std::size_t>(best)];
+    const int pos = best - oldest >= 0 ? best - oldest : best - oldest + capacity_;
+    const long long reach = std::min<long long>(std::max<long long>(separation - 1, 0), size_);
+    const int lo = static_cast<int>(std::max<long long>(0, pos - reach));
+    const int hi = static_cast<int>(std::min<long long>(size_ - 1, pos + reach));
+    for (int i = lo; i <= hi; ++i) {
+      const int s = oldest + i < capacity_ ? oldest + i : oldest + i - capacity_;
+      const long long d = frames_[static_cast<std::size_t>(s)] - at;
+      if (s == best || (d < separation && -d < separation)) entry_cost_[static_cast<std::size_t>(s)] = inf;
+    }
+  }
+  return n;
 }
 
 }  // namespace posegraft
