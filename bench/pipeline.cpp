@@ -53,9 +53,13 @@ int main(int argc, char** argv) try {
     else if (a == "--input") input_name = argv[i + 1];
     else if (a == "--database") cache = argv[i + 1];
     else if (a == "--top-k") config.top_k = std::atoi(argv[i + 1]);
+    else if (a == "--search-top-k") config.search_top_k = std::atoi(argv[i + 1]);
+    else if (a == "--match-separation") config.match_separation_samples = std::atoi(argv[i + 1]);
     else if (a == "--work-limit") config.search_work_limit = std::atoll(argv[i + 1]);
     else if (a == "--history-frames") config.history_frames = std::atoi(argv[i + 1]);
-    else throw Error("", 0, "unknown option " + a + " (options: --data DIR --repeat N --input NAME --database CACHE --top-k K --work-limit W --history-frames N)");
+    else if (a == "--history-top-k") config.history_top_k = std::atoi(argv[i + 1]);
+    else if (a == "--history-separation") config.history_separation_frames = std::atoi(argv[i + 1]);
+    else throw Error("", 0, "unknown option " + a + " (options: --data DIR --repeat N --input NAME --database CACHE --top-k K --search-top-k K --match-separation SAMPLES --work-limit W --history-frames N --history-top-k K --history-separation FRAMES)");
   }
   std::vector<std::string> files;
   for (const auto& e : fs::directory_iterator(dir))
@@ -143,15 +147,18 @@ int main(int argc, char** argv) try {
   // The stream-history search alone (PipelineConfig::history_frames), its ring full: the
   // input's frames pushed cyclically, then per input frame one prepare + nearest with 4
   // joints not confident (a search over every entry), against one database row distance
-  // per entry as the baseline (the same kernel without the ring's bookkeeping).
+  // per entry as the baseline (the same kernel without the ring's bookkeeping); and one
+  // prepare + nearest_k as the Pipeline calls it (history_top_k, history_separation_frames).
   if (config.history_frames > 0) {
     StreamHistory history(database, config.history_frames);
     for (long long k = 0; history.size() < history.capacity(); ++k)
       history.push(input.frames[static_cast<std::size_t>(k) % input.frames.size()].pose, k);
     std::array<bool, kMaxJoints> confident{};
     for (int j = 0; j < layout.joint_count(); ++j) confident[static_cast<std::size_t>(j)] = j % 6 != 5;
-    std::vector<double> hist, rows;
+    std::vector<double> hist, hist_k, rows;
     volatile float sink = 0.f;
+    std::array<int, kMaxTopK> slots{};
+    std::array<float, kMaxTopK> costs{};
     for (int r = 0; r < repeat; ++r)
       for (const Frame& f : input.frames) {
         const auto t0 = Clock::now();
@@ -161,11 +168,17 @@ int main(int argc, char** argv) try {
         const auto t1 = Clock::now();
         for (int s = 0; s < history.capacity(); ++s) sink = sink + history.cost(database.feature_row(s % database.sample_count()));
         const auto t2 = Clock::now();
+        history.prepare(f.pose, confident, config.weights);
+        sink = sink + static_cast<float>(history.nearest_k(config.history_top_k, config.history_separation_frames, slots.data(), costs.data()));
+        const auto t3 = Clock::now();
         hist.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
         rows.push_back(std::chrono::duration<double, std::micro>(t2 - t1).count());
+        hist_k.push_back(std::chrono::duration<double, std::micro>(t3 - t2).count());
       }
     std::printf("{\"method\":\"history_search\",\"entries\":%d,\"median_us\":%.2f,\"p99_us\":%.2f}\n", history.size(),
                 percentile(hist, 0.5), percentile(hist, 0.99));
+    std::printf("{\"method\":\"history_search_k\",\"entries\":%d,\"k\":%d,\"separation_frames\":%d,\"median_us\":%.2f,\"p99_us\":%.2f}\n",
+                history.size(), config.history_top_k, config.history_separation_frames, percentile(hist_k, 0.5), percentile(hist_k, 0.99));
     std::printf("{\"method\":\"row_distances\",\"rows\":%d,\"median_us\":%.2f,\"p99_us\":%.2f}\n", history.capacity(),
                 percentile(rows, 0.5), percentile(rows, 0.99));
   }

@@ -28,15 +28,19 @@ namespace {
 const char* const kUsage =
     "usage: posegraft-repair --database DIR --input IN.bvh [--states STATES.csv] --output OUT.bvh\n"
     "                        [--input-format bvh|kinect2-csv]\n"
-    "                        [--labels LABELS.csv] [--limits LIMITS.txt] [--top-k K] [--alpha A] [--beta B]\n"
+    "                        [--labels LABELS.csv] [--limits LIMITS.txt] [--top-k K] [--search-top-k K]\n"
+    "                        [--match-separation SAMPLES] [--alpha A] [--beta B]\n"
     "                        [--crossfade SECONDS] [--fade-in SECONDS] [--noisy-smoothing SECONDS] [--search-work-limit N]\n"
-    "                        [--history-frames N] [--noisy-history-weight W] [--no-undo-leg-swap] [--no-knee-bend-test]\n"
+    "                        [--history-frames N] [--history-top-k K] [--history-separation FRAMES]\n"
+    "                        [--noisy-history-weight W] [--no-undo-leg-swap] [--no-knee-bend-test]\n"
     "                        [--no-mirror] [--html PLAYER.html] [--quiet]\n";
 
 struct Options {
   std::string database, input, states, output, labels, limits, html;
   std::string input_format = "bvh";
   int top_k = PipelineConfig{}.top_k;
+  int search_top_k = PipelineConfig{}.search_top_k;
+  int match_separation_samples = PipelineConfig{}.match_separation_samples;
   float alpha = ReplacementWeights{}.alpha;
   float beta = ReplacementWeights{}.beta;
   float crossfade_s = IntegratorConfig{}.crossfade_s;
@@ -44,6 +48,8 @@ struct Options {
   float noisy_smoothing_s = PipelineConfig{}.noisy_smoothing_s;
   long long search_work_limit = 0;  // PipelineConfig::search_work_limit (0 = exact)
   int history_frames = PipelineConfig{}.history_frames;
+  int history_top_k = PipelineConfig{}.history_top_k;
+  int history_separation_frames = PipelineConfig{}.history_separation_frames;
   float noisy_history_weight = PipelineConfig{}.noisy_history_weight;
   bool mirror = true;
   bool undo_leg_swap = PipelineConfig{}.undo_leg_swap;
@@ -90,6 +96,9 @@ Options parse_options(int argc, char** argv) {
         throw UsageError{"--input-format: expected 'bvh' or 'kinect2-csv', got '" + o.input_format + "'"};
     }
     else if (a == "--top-k") o.top_k = static_cast<int>(parse_integer(a, value(), 1, kMaxTopK, "an integer in 1.." + std::to_string(kMaxTopK)));
+    else if (a == "--search-top-k") o.search_top_k = static_cast<int>(parse_integer(a, value(), 1, kMaxTopK, "an integer in 1.." + std::to_string(kMaxTopK)));
+    else if (a == "--match-separation")
+      o.match_separation_samples = static_cast<int>(parse_integer(a, value(), 0, 1e4, "an integer in 0..10000 (database samples)"));
     else if (a == "--alpha") o.alpha = static_cast<float>(parse_number(a, value()));
     else if (a == "--beta") o.beta = static_cast<float>(parse_number(a, value()));
     else if (a == "--crossfade") o.crossfade_s = static_cast<float>(parse_number(a, value()));
@@ -98,6 +107,10 @@ Options parse_options(int argc, char** argv) {
     else if (a == "--search-work-limit") o.search_work_limit = parse_integer(a, value(), 0, 1e15, "an integer >= 0 (0 = exact search)");
     else if (a == "--history-frames")
       o.history_frames = static_cast<int>(parse_integer(a, value(), 0, 1e7, "an integer in 0..10000000 (0 = the database alone)"));
+    else if (a == "--history-top-k")
+      o.history_top_k = static_cast<int>(parse_integer(a, value(), 1, kMaxTopK, "an integer in 1.." + std::to_string(kMaxTopK)));
+    else if (a == "--history-separation")
+      o.history_separation_frames = static_cast<int>(parse_integer(a, value(), 0, 1e7, "an integer in 0..10000000 (frames)"));
     else if (a == "--noisy-history-weight") {
       const double v = parse_number(a, value());
       if (v < 0 || v > 1) throw UsageError{"--noisy-history-weight: expected a number in 0..1"};
@@ -221,7 +234,11 @@ int run(const Options& o) {
   config.noisy_smoothing_s = o.noisy_smoothing_s;
   config.undo_leg_swap = o.undo_leg_swap;
   config.knee_bend_test = o.knee_bend_test;
+  config.search_top_k = o.search_top_k;
+  config.match_separation_samples = o.match_separation_samples;
   config.history_frames = o.history_frames;
+  config.history_top_k = o.history_top_k;
+  config.history_separation_frames = o.history_separation_frames;
   config.noisy_history_weight = o.noisy_history_weight;
   config.search_work_limit = o.search_work_limit;
   Pipeline<> pipeline(database, std::move(limits), config);

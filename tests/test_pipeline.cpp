@@ -14,9 +14,11 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cstdint>
 #include <cstdlib>
 #include <filesystem>
+#include <vector>
 
 using namespace posegraft;
 
@@ -279,6 +281,69 @@ TEST_CASE("Knees bent backwards are low by their hinge bend; elbows are not judg
   CHECK(knee_low > 0);
   CHECK(other_low == 0);
   CHECK(r.default_mm < 0.8 * r.other_mm);
+}
+
+TEST_CASE("The blended database matches lie apart in time: the greedy choice from Eq. 1's best eight", "[pipeline]") {
+  // Until the first frame that searches, the default pipeline and one that keeps Eq. 1's
+  // eight best matches as they come (top_k 8, no separation) see the same input and give
+  // the same output, so on that frame their queries are equal: the default's matches must
+  // be the greedy choice from the other's eight. On every frame after it the default's
+  // matches are ascending and pairwise more than match_separation_samples successor steps
+  // apart.
+  const PipelineConfig defaults;
+  REQUIRE(defaults.search_top_k == 8);
+  REQUIRE(defaults.match_separation_samples > 1);
+  PipelineConfig all8;
+  all8.top_k = 8;
+  all8.search_top_k = 8;
+  all8.match_separation_samples = 0;
+  HeldOut h = make_held_out("13_30");
+  eval::FaultConfig faults;
+  faults.events_per_second = 1.5;
+  const eval::FaultedSequence input = eval::inject_faults(h.truth, faults, 5);
+  Pipeline<> a(h.database, h.limits), b(h.database, h.limits, all8);
+  CHECK(a.config().search_top_k == 8);
+  auto steps_below = [&](int from, int to, int steps) {
+    for (int s = from, i = 0; i < steps && s >= 0; ++i, s = h.database.successor(s))
+      if (s == to) return true;
+    return false;
+  };
+  const int sep = defaults.match_separation_samples;
+  bool first = true;
+  int searched = 0, thinned = 0;
+  for (const Frame& f : input.frames) {
+    const PipelineOutput& oa = a.process(f);
+    const PipelineOutput& ob = b.process(f);
+    if (oa.match_count == 0) continue;
+    ++searched;
+    REQUIRE(oa.match_count <= defaults.top_k);
+    for (int i = 1; i < oa.match_count; ++i) {
+      const Match& m = oa.matches[static_cast<std::size_t>(i)];
+      CHECK(m.cost >= oa.matches[static_cast<std::size_t>(i) - 1].cost);
+      for (int k = 0; k < i; ++k) {
+        const int other = oa.matches[static_cast<std::size_t>(k)].sample;
+        CHECK_FALSE(steps_below(m.sample, other, sep));
+        CHECK_FALSE(steps_below(other, m.sample, sep));
+      }
+    }
+    if (!first) continue;
+    first = false;
+    REQUIRE(ob.match_count == 8);
+    std::vector<int> want;  // the greedy reference over b's eight
+    for (int i = 0; i < ob.match_count && static_cast<int>(want.size()) < defaults.top_k; ++i) {
+      const int s = ob.matches[static_cast<std::size_t>(i)].sample;
+      bool near = false;
+      for (int w : want) near = near || steps_below(s, w, sep) || steps_below(w, s, sep);
+      if (!near) want.push_back(s);
+    }
+    REQUIRE(oa.match_count == static_cast<int>(want.size()));
+    for (int i = 0; i < oa.match_count; ++i) CHECK(oa.matches[static_cast<std::size_t>(i)].sample == want[static_cast<std::size_t>(i)]);
+    CHECK(oa.matches[0].sample == ob.matches[0].sample);
+    for (int i = 0; i < defaults.top_k; ++i)
+      thinned += std::find(want.begin(), want.end(), ob.matches[static_cast<std::size_t>(i)].sample) == want.end();
+  }
+  CHECK(searched > 100);
+  WARN("first searching frame: " << thinned << " of Eq. 1's best four replaced by matches further apart");
 }
 
 TEST_CASE("Folded and frozen limbs take the stream's own earlier poses when they match better than the database", "[pipeline]") {

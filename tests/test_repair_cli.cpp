@@ -277,6 +277,26 @@ TEST_CASE("posegraft-repair --history-frames: a frozen arm from the walk's own e
   CHECK(err_a < err_b);
   CHECK(err_a < 0.7 * err_in);
 
+  // --history-top-k 1: the nearest earlier step alone instead of a blend of four steps.
+  const auto [err_in1, err_blend, err_nearest] = three_errors_mm(s, in.motion, w.repair_with_and_without(in, "--history-top-k 1"), truth, first, last);
+  INFO("mean joint error, mm: default (4 steps blended) " << err_blend << ", --history-top-k 1 " << err_nearest);
+  CHECK(err_in1 == err_in);
+  CHECK(err_blend != err_nearest);
+  CHECK(err_nearest < 0.7 * err_in);
+
+  // From the database alone (--history-frames 0), --search-top-k 4 --match-separation 0:
+  // the database's four best matches as Eq. 1 ranks them instead of four apart in time
+  // out of the best eight.
+  const auto [err_in2, err_apart, err_ranked] = three_errors_mm(
+      s, in.motion, w.repair_two_ways(in, "--history-frames 0", "--history-frames 0 --search-top-k 4 --match-separation 0"), truth,
+      first, last);
+  INFO("database alone, mean joint error, mm: matches apart (default) " << err_apart << ", --search-top-k 4 --match-separation 0 "
+                                                                         << err_ranked);
+  CHECK(err_in2 == err_in);
+  CHECK(err_apart == Approx(err_b).epsilon(1e-12));
+  CHECK(err_apart != err_ranked);
+  CHECK(err_ranked < err_in);
+
   // The summary says how many frames took the history's answer, and only when it is on.
   const fs::path edited = w.dir / "edited.bvh", out = w.dir / "out.bvh";
   const std::string args = "--database \"" + w.db.string() + "\" --input \"" + edited.string() + "\" --output \"" + out.string() + "\"";
@@ -373,6 +393,12 @@ TEST_CASE("posegraft-repair rejects bad input with one clear line and no output"
       {"bad --history-frames", w.base() + out_arg + " --history-frames -1", "", "", 2, {"--history-frames"}},
       {"fractional --history-frames", w.base() + out_arg + " --history-frames 1.5", "", "", 2, {"--history-frames"}},
       {"bad --noisy-history-weight", w.base() + out_arg + " --noisy-history-weight 1.5", "", "", 2, {"--noisy-history-weight"}},
+      {"--history-top-k 0", w.base() + out_arg + " --history-top-k 0", "", "", 2, {"--history-top-k"}},
+      {"--history-top-k 9", w.base() + out_arg + " --history-top-k 9", "", "", 2, {"--history-top-k"}},
+      {"bad --history-separation", w.base() + out_arg + " --history-separation -2", "", "", 2, {"--history-separation"}},
+      {"--search-top-k 9", w.base() + out_arg + " --search-top-k 9", "", "", 2, {"--search-top-k"}},
+      {"bad --match-separation", w.base() + out_arg + " --match-separation x", "", "", 2, {"--match-separation"}},
+      {"--match-separation too large", w.base() + out_arg + " --match-separation 20000", "", "", 2, {"--match-separation"}},
   };
   for (const Case& c : cases) {
     INFO(c.what);

@@ -102,6 +102,20 @@ struct PipelineConfig {
   /// Blend weight of match i: exp(-(cost_i - cost_0) / (blend_softness * cost_0 + 1e-3)).
   /// Small values follow q-hat alone; large values average the k matches evenly.
   float blend_softness = 0.5f;
+  /// Matches Eq. 1 returns (top_k..kMaxTopK; clamped), of which the top_k blended ones
+  /// are taken apart in time: in ascending cost, a match is kept unless it lies fewer than
+  /// match_separation_samples successor steps (PoseDatabase::successor) from a match kept
+  /// before it, i.e. is a neighbouring frame of the same clip. matches[0], q-hat, is always
+  /// kept. Neighbours of one moment add nothing to a blend; other clips, or other moments of
+  /// one, average out how each differs from this person (the history's repeats, below, the
+  /// same way). search_top_k = top_k or match_separation_samples <= 1: the top_k best
+  /// matches as Eq. 1 ranks them. Measured (docs/pipeline.md, "Blended matches apart in
+  /// time"): leave-one-subject-out faulty mm 9.6 -> 9.6 (CMU rig), 26.6 -> 26.4 (Kinect v2
+  /// layout); the search for 8 instead of 4 costs ~10 % of the per-frame p99. The check
+  /// walks successor links: at most 2 x top_k x search_top_k x match_separation_samples
+  /// reads per searching frame (640 at the defaults), fewer at clip ends.
+  int search_top_k = 8;
+  int match_separation_samples = 10;
   /// Work limit of the Eq. 1 search per frame (ReplacementQuery::work_limit): 0 = the
   /// exact argmin on every frame; N > 0 bounds the frame's search cost and may, on the
   /// frames that reach it, use the best sample found so far (PipelineOutput::
@@ -135,6 +149,18 @@ struct PipelineConfig {
   /// frame that needs a replacement; 0 = off (the paper's method: the database alone).
   /// PipelineOutput::from_history says when. See docs/pipeline.md.
   int history_frames = 900;
+  /// History frames blended into the history's replacement (1..kMaxTopK; 1 = the nearest
+  /// frame alone): the nearest history_top_k frames at least history_separation_frames
+  /// apart (StreamHistory::nearest_k), weighted by cost as the database's top-k are
+  /// (blend_softness). The frames of one repeat of a movement lie next to each other; those
+  /// of other repeats are what averages out how this repeat differs. Measured
+  /// (docs/pipeline.md, "Blending the history's repeats"): leave-one-subject-out faulty /
+  /// clean mm 9.7 / 1.23 -> 9.6 / 1.23 (CMU rig), 27.2 / 3.22 -> 26.6 / 3.19 (Kinect v2
+  /// layout); with separation 1 (neighbouring frames) nothing changes (27.1 mm).
+  int history_top_k = 4;
+  /// Smallest distance in frames between two blended history frames; 10 = a third of a
+  /// second at 30 fps.
+  int history_separation_frames = 10;
 
   PipelineConfig() noexcept { confidence.range_of_motion_enabled = false; }
 };
@@ -149,7 +175,8 @@ struct PipelineOutput {
   std::array<bool, kMaxJoints> replaced;
   /// Share of the replacement in the joint's output rotation, 0..1.
   std::array<float, kMaxJoints> replacement_weight;
-  /// Eq. 1 matches of this frame (ascending cost); matches[0] is q-hat.
+  /// Eq. 1 matches of this frame that were blended (ascending cost; at most top_k, apart
+  /// in time: PipelineConfig::match_separation_samples); matches[0] is q-hat.
   int match_count = 0;
   std::array<Match, kMaxTopK> matches;
   /// Which replacement candidate the Integrator used (0 = the blend, i > 0 = match i-1), -1 none.
@@ -203,12 +230,37 @@ class Pipeline {
   static glm::quat shown_root(const glm::quat& tilt, const Pose& facing) noexcept {
     return math::normalize_or_identity(PoseDatabase::heading(math::normalize_or_identity(facing.local_rotations[0])) * tilt);
   }
+  /// PipelineConfig::search_top_k / match_separation_samples: result_'s matches cut to
+  /// top_k, neighbours of a better match left out.
+  void keep_matches_apart() noexcept;
+  /// `to` is reached from `from` in fewer than `steps` successor steps (0 steps: itself).
+  bool within_steps(int from, int to, int steps) const noexcept {
+    for (int s = from, i = 0; i < steps && s >= 0; ++i, s = database_->successor(s))
+      if (s == to) return true;
+    return false;
+  }
+  /// The blend weights of ascending costs: exp(-(cost_i - cost_0) / (blend_softness
+  /// cost_0 + 1e-3)), for the database's matches and the history's frames alike.
+  std::array<float, kMaxTopK> blend_weights(const float* costs, int count) const noexcept {
+    const float scale = config_.blend_softness * costs[0] + 1e-3f;
+    std::array<float, kMaxTopK> w{};
+    for (int i = 0; i < count; ++i) w[static_cast<std::size_t>(i)] = std::exp(-(costs[i] - costs[0]) / scale);
+    return w;
+  }
+  /// sum += weight * q with q's sign aligned to `ref` (a weighted quaternion mean; for
+  /// rotations this close the normalised sum is accurate).
+  static void accumulate(glm::quat& sum, glm::quat q, const glm::quat& ref, float weight) noexcept {
+    if (math::dot(q, ref) < 0.f) q = math::quat_wxyz(-q.w, -q.x, -q.y, -q.z);
+    sum = math::quat_wxyz(sum.w + weight * q.w, sum.x + weight * q.x, sum.y + weight * q.y, sum.z + weight * q.z);
+  }
   void blend_candidates(const Pose& facing) noexcept;
   bool try_leg_exchange() noexcept;
   /// PipelineConfig::history_frames: when the best history frame beats the database's best
   /// match (or there is none), puts its rotations into candidate 0 for the joints left for
   /// the database and moves the noisy joints' estimates towards it. True when it did.
   bool take_history(bool have_database_match) noexcept;
+  /// history_blend_ = the cost-weighted blend of the given history frames.
+  void blend_history(const int* slots, const float* costs, int count) noexcept;
   void update_history() noexcept;
 
   const Database* database_;
@@ -227,6 +279,7 @@ class Pipeline {
   std::array<Pose, kMaxTopK + 1> candidates_;
   std::array<const Pose*, kMaxTopK + 1> candidate_ptr_{};
   Pose previous_output_;
+  Pose history_blend_;  // take_history: the blend of the history's frames (rotations as pushed, root heading-free)
   Pose query_input_;  // p for Eq. 1: the measurement, own estimates in place
   // Per joint the last valid measured rotation (identity before the first): what the
   // confidence stage sees for a joint without a usable value. Deliberately not the
@@ -268,6 +321,8 @@ Pipeline<Components>::Pipeline(const Database& database, Limits limits, Pipeline
       joint_count_(database.skeleton().joint_count()) {
   if (config_.top_k < 1) config_.top_k = 1;
   if (config_.top_k > kMaxTopK) config_.top_k = kMaxTopK;
+  config_.history_top_k = std::clamp(config_.history_top_k, 1, kMaxTopK);
+  config_.search_top_k = std::clamp(config_.search_top_k, config_.top_k, kMaxTopK);
   integrator_ = IntegratorType(database.skeleton(), &confidence_.limits(), &confidence_.body(), config_.integrator);
   legs_ = find_legs(database.skeleton());
   history_ = StreamHistory(database, config_.history_frames);
@@ -318,6 +373,22 @@ void Pipeline<Components>::compose_match(int sample, const Pose& facing, Pose& o
 }
 
 template <class Components>
+void Pipeline<Components>::keep_matches_apart() noexcept {
+  const int separation = config_.match_separation_samples;
+  int kept = 0;
+  for (int i = 0; i < result_.match_count && kept < config_.top_k; ++i) {
+    const Match m = result_.matches[static_cast<std::size_t>(i)];
+    bool near = false;
+    for (int k = 0; k < kept && !near && separation > 1; ++k) {
+      const int other = result_.matches[static_cast<std::size_t>(k)].sample;
+      near = within_steps(m.sample, other, separation) || within_steps(other, m.sample, separation);
+    }
+    if (!near) result_.matches[static_cast<std::size_t>(kept++)] = m;
+  }
+  result_.match_count = kept;
+}
+
+template <class Components>
 void Pipeline<Components>::blend_candidates(const Pose& facing) noexcept {
   const int k = result_.match_count;
   for (int i = 0; i < k; ++i) compose_match(result_.matches[static_cast<std::size_t>(i)].sample, facing, candidates_[static_cast<std::size_t>(i) + 1]);
@@ -326,21 +397,16 @@ void Pipeline<Components>::blend_candidates(const Pose& facing) noexcept {
   Pose& blend = candidates_[0];
   blend = candidates_[1];
   if (k > 1) {
-    const float c0 = result_.matches[0].cost;
-    const float scale = config_.blend_softness * c0 + 1e-3f;
-    std::array<float, kMaxTopK> w{};
-    for (int i = 0; i < k; ++i) w[static_cast<std::size_t>(i)] = std::exp(-(result_.matches[static_cast<std::size_t>(i)].cost - c0) / scale);
+    std::array<float, kMaxTopK> costs{};
+    for (int i = 0; i < k; ++i) costs[static_cast<std::size_t>(i)] = result_.matches[static_cast<std::size_t>(i)].cost;
+    const std::array<float, kMaxTopK> w = blend_weights(costs.data(), k);
     for (int j = 0; j < joint_count_; ++j) {
       const auto ju = static_cast<std::size_t>(j);
       if (!replace_[ju]) continue;
       const glm::quat ref = candidates_[1].local_rotations[ju];
       glm::quat sum = math::quat_wxyz(0.f, 0.f, 0.f, 0.f);
-      for (int i = 0; i < k; ++i) {
-        glm::quat q = candidates_[static_cast<std::size_t>(i) + 1].local_rotations[ju];
-        if (math::dot(q, ref) < 0.f) q = math::quat_wxyz(-q.w, -q.x, -q.y, -q.z);
-        const float wi = w[static_cast<std::size_t>(i)];
-        sum = math::quat_wxyz(sum.w + wi * q.w, sum.x + wi * q.x, sum.y + wi * q.y, sum.z + wi * q.z);
-      }
+      for (int i = 0; i < k; ++i)
+        accumulate(sum, candidates_[static_cast<std::size_t>(i) + 1].local_rotations[ju], ref, w[static_cast<std::size_t>(i)]);
       blend.local_rotations[ju] = math::normalize_or_identity(sum);
     }
   }
@@ -466,7 +532,7 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   query_.input = &query_input_;
   query_.previous_output = have_previous_ ? &previous_output_ : nullptr;
   query_.weights = &config_.weights;
-  query_.top_k = config_.top_k;
+  query_.top_k = config_.search_top_k;
   query_.work_limit = config_.search_work_limit;
 
   int candidate_count = 0;
@@ -475,6 +541,7 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   out_.from_history = false;
   if (needs_database && database_->sample_count() > 0) {
     solver_.solve(query_, result_);
+    keep_matches_apart();
     blend_candidates(have_previous_ ? previous_output_ : clean_.pose);
     candidate_count = result_.match_count + 1;
     for (int j = 0; j < joint_count_; ++j)
@@ -523,9 +590,12 @@ bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
   for (int j = 0; j < joint_count_; ++j)
     if (replace_[static_cast<std::size_t>(j)] && !own_[static_cast<std::size_t>(j)]) needed.set(static_cast<std::size_t>(j));
   history_.prepare(query_input_, query_.confident, config_.weights, needed);
-  float cost = 0.f;
-  const int slot = history_.nearest(std::numeric_limits<float>::infinity(), cost);
-  if (slot < 0) return false;
+  std::array<int, kMaxTopK> slots{};
+  std::array<float, kMaxTopK> costs{};
+  const int taken = history_.nearest_k(config_.history_top_k, config_.history_separation_frames, slots.data(), costs.data());
+  if (taken == 0) return false;
+  const int slot = slots[0];
+  const float cost = costs[0];
   // A needed joint that no held entry trusted comes from the database; without a database
   // match the history serves only when it has every needed joint.
   const StreamHistory::Mask& trusted = history_.trusted(slot);
@@ -535,22 +605,45 @@ bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
   if (have_database_match && !(cost < history_.cost(database_->feature_row(result_.matches[0].sample)))) return false;
   const float share = config_.noisy_history_weight;
   Pose& candidate = candidates_[0];
-  const glm::quat* q = history_.rotations(slot);
+  blend_history(slots.data(), costs.data(), taken);
+  const glm::quat* q = history_blend_.local_rotations.data();
   const Pose& facing = have_previous_ ? previous_output_ : clean_.pose;
   bool used = false;
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     if (!replace_[ju] || !trusted.test(ju)) continue;
+    const glm::quat h = j == 0 ? shown_root(q[0], facing) : q[j];
     if (smoothed_own_[ju] && share > 0.f) {  // a noisy joint: its low-passed value towards the history's
-      candidate.local_rotations[ju] = math::slerp(candidate.local_rotations[ju], q[j], share);
+      candidate.local_rotations[ju] = math::slerp(candidate.local_rotations[ju], h, share);
       used = true;
       continue;
     }
     if (own_[ju]) continue;
     used = true;
-    candidate.local_rotations[ju] = j == 0 ? shown_root(database_->stored_rotation(q[0], 0), facing) : q[j];
+    candidate.local_rotations[ju] = h;
   }
   return used;
+}
+
+template <class Components>
+void Pipeline<Components>::blend_history(const int* slots, const float* costs, int count) noexcept {
+  // blend_weights, as for the database's matches; per joint over the frames that trusted
+  // it (slots[0] trusted every joint that is taken). Signs aligned to the nearest frame;
+  // the root heading-free (the frames face different ways).
+  const std::array<float, kMaxTopK> w = blend_weights(costs, count);
+  history_blend_.joint_count = joint_count_;
+  for (int j = 0; j < joint_count_; ++j) {
+    const auto ju = static_cast<std::size_t>(j);
+    auto rotation = [&](int i) {
+      const glm::quat& q = history_.rotations(slots[i])[j];
+      return j == 0 ? database_->stored_rotation(q, 0) : q;
+    };
+    const glm::quat ref = rotation(0);
+    glm::quat sum = ref;
+    for (int i = 1; i < count; ++i)
+      if (history_.trusted(slots[i]).test(ju)) accumulate(sum, rotation(i), ref, w[static_cast<std::size_t>(i)]);
+    history_blend_.local_rotations[ju] = count > 1 ? math::normalize_or_identity(sum) : ref;
+  }
 }
 
 template <class Components>
