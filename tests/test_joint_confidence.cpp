@@ -198,6 +198,57 @@ TEST_CASE("Range of motion judges only the joints of range_of_motion_joints", "[
   }
 }
 
+TEST_CASE("Range of motion behind the convention gate: brief faults fire, a stream's convention does not", "[confidence][range]") {
+  // The left elbow gated (range_of_motion_convention_gated), bend only, 30 fps. Three
+  // streams of 150 frames (5 s): bent 40 degrees backwards (a) in frames 90-104 only,
+  // (b) in frames 10-24 only (inside the first range_convention_wait_s = 2 s), (c) in
+  // every frame (a rig convention). (a) fires in its window; (b) and (c) never do.
+  for (const Skeleton& s : all_skeletons()) {
+    INFO(s.name());
+    const LimitTable limits = LimitTable::defaults_for(s);
+    const int elbow = limb_of(eval::find_limbs(s), false, true)->hinge;
+    REQUIRE(elbow >= 0);
+    const auto eu = static_cast<std::size_t>(elbow);
+    ConfidenceConfig c;
+    c.range_of_motion_hinge_bend_only = true;
+    c.range_of_motion_joints.fill(false);
+    c.range_of_motion_joints[eu] = true;
+    c.range_of_motion_convention_gated[eu] = true;
+    REQUIRE(c.range_convention_wait_s == Approx(2.f));
+    REQUIRE(c.range_convention_share == Approx(0.2f));
+    JointConfidence<> jc(s, limits, c);
+    const glm::quat backwards = math::from_axis_angle(limits.limit(elbow).reference, -40.f * kDeg);
+    const auto stream = [&](int first, int last) {
+      std::vector<Frame> frames = to_frames(synthetic_motion(s, 150));
+      for (int t = first; t <= last; ++t) frames[static_cast<std::size_t>(t)].pose.local_rotations[eu] = backwards;
+      return run(jc, frames);
+    };
+    const std::vector<ConfidenceLabels> a = stream(90, 104), b = stream(10, 24), all = stream(0, 149);
+    for (std::size_t t = 0; t < a.size(); ++t) {
+      INFO("frame " << t);
+      if (t >= 90 && t <= 104) {  // low; at the onset the jump may be what decides
+        CHECK(a[t].range_of_motion[eu] == Approx(30.f * kDeg).margin(1e-3));
+        CHECK(a[t].label[eu] == Label::low);
+      } else {
+        CHECK(a[t].range_of_motion[eu] == 0.f);
+      }
+      CHECK(b[t].range_of_motion[eu] == 0.f);
+      CHECK(b[t].decided_by[eu] != Cue::range_of_motion);
+      CHECK(all[t].range_of_motion[eu] == 0.f);
+      CHECK(all[t].decided_by[eu] != Cue::range_of_motion);
+    }
+    // Without the gate the same convention stream fires on every frame; reset() re-arms the gate.
+    c.range_of_motion_convention_gated[eu] = false;
+    JointConfidence<> ungated(s, limits, c);
+    std::vector<Frame> frames = to_frames(synthetic_motion(s, 150));
+    for (Frame& f : frames) f.pose.local_rotations[eu] = backwards;
+    for (const ConfidenceLabels& l : run(ungated, frames)) CHECK(l.decided_by[eu] == Cue::range_of_motion);
+    const std::vector<ConfidenceLabels> again = stream(90, 104);
+    CHECK(again[95].range_of_motion[eu] > 0.f);
+    CHECK(again[95].label[eu] == Label::low);
+  }
+}
+
 TEST_CASE("Interference: a forearm pushed through the torso, and its mirror image", "[confidence][interference]") {
   for (const Skeleton& s : all_skeletons()) {
     const std::vector<eval::Limb> limbs = eval::find_limbs(s);

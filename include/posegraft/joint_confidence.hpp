@@ -207,6 +207,18 @@ struct ConfidenceConfig {
   /// The joints the range-of-motion cue judges (default: all); the others score 0 on it.
   /// PipelineConfig::knee_bend_test uses it to judge the knees alone.
   std::array<bool, kMaxJoints> range_of_motion_joints;
+  /// Joints judged by range of motion only behind a per-stream convention gate (default:
+  /// none; PipelineConfig::elbow_bend_test sets the elbows). Such a joint is not judged
+  /// during the first range_convention_wait_s seconds it is evaluated, and from the first
+  /// frame after them at which it has read beyond its range (score > range_enter_rad) in
+  /// at least range_convention_share of its evaluated frames so far, never again until
+  /// reset(): a joint that reads out of range that often is the recording's convention
+  /// (a rig whose upper arm is rolled by half a turn reads every elbow bent backwards),
+  /// not a tracking fault, which is brief. The count runs from the stream's first frame.
+  std::array<bool, kMaxJoints> range_of_motion_convention_gated;
+  /// 2 s and 20 %: measured (docs/pipeline.md, "Elbows bent backwards"), not literature.
+  float range_convention_wait_s = 2.0f;
+  float range_convention_share = 0.2f;
 
   // --- interference -------------------------------------------------------------
   /// Penetration depth (m) above which interference fires, and below which it may release.
@@ -249,6 +261,7 @@ struct ConfidenceConfig {
   ConfidenceConfig() noexcept {
     continuity_scale.fill(1.f);
     range_of_motion_joints.fill(true);
+    range_of_motion_convention_gated.fill(false);
     evaluate.fill(true);
   }
 };
@@ -310,6 +323,12 @@ class JointConfidence {
   std::array<int, kMaxJoints> still_frames_{};
   std::array<double, kMaxJoints> continuity_until_s_{};
   std::array<bool, kMaxJoints> range_active_{};
+  // The convention gate (range_of_motion_convention_gated): first evaluated time, frames
+  // evaluated, frames beyond the range, and whether the joint was found a convention.
+  std::array<double, kMaxJoints> convention_since_s_{};
+  std::array<int, kMaxJoints> convention_frames_{};
+  std::array<int, kMaxJoints> convention_out_{};
+  std::array<bool, kMaxJoints> convention_found_{};
   std::array<int, kMaxJoints> range_calm_{};
   std::array<bool, kMaxJoints> interference_active_{};
   std::array<int, kMaxJoints> interference_calm_{};
@@ -436,6 +455,10 @@ void JointConfidence<Limits>::reset() noexcept {
   still_frames_.fill(0);
   continuity_until_s_.fill(-1e300);
   range_active_.fill(false);
+  convention_since_s_.fill(0.0);
+  convention_frames_.fill(0);
+  convention_out_.fill(0);
+  convention_found_.fill(false);
   range_calm_.fill(0);
   interference_active_.fill(false);
   interference_calm_.fill(0);
@@ -602,9 +625,18 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     out.continuity[ju] = cont;
 
     // range of motion
-    const float rom = !c.range_of_motion_enabled || !c.range_of_motion_joints[ju] ? 0.f
-                      : c.range_of_motion_hinge_bend_only ? detail_confidence::hinge_bend_violation(limits_, j, q)
-                                                          : limits_.violation_rad(j, q);
+    const bool judged = c.range_of_motion_enabled && c.range_of_motion_joints[ju];
+    float rom = !judged ? 0.f
+                : c.range_of_motion_hinge_bend_only ? detail_confidence::hinge_bend_violation(limits_, j, q)
+                                                    : limits_.violation_rad(j, q);
+    if (judged && c.range_of_motion_convention_gated[ju]) {
+      if (convention_frames_[ju]++ == 0) convention_since_s_[ju] = now;
+      if (rom > c.range_enter_rad) ++convention_out_[ju];
+      const bool waited = now - convention_since_s_[ju] >= static_cast<double>(c.range_convention_wait_s) - 1e-9;
+      if (waited && static_cast<float>(convention_out_[ju]) >= c.range_convention_share * static_cast<float>(convention_frames_[ju]))
+        convention_found_[ju] = true;
+      if (!waited || convention_found_[ju]) rom = 0.f;
+    }
     out.range_of_motion[ju] = rom;
     if (rom > c.range_enter_rad) {
       range_active_[ju] = true;
