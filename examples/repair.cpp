@@ -33,6 +33,7 @@ const char* const kUsage =
     "                        [--crossfade SECONDS] [--fade-in SECONDS] [--noisy-smoothing SECONDS] [--search-work-limit N]\n"
     "                        [--history-frames N] [--history-top-k K] [--history-separation FRAMES]\n"
     "                        [--noisy-history-weight W] [--no-undo-leg-swap] [--no-knee-bend-test]\n"
+    "                        [--no-elbow-bend-test]\n"
     "                        [--no-mirror] [--html PLAYER.html] [--quiet]\n";
 
 struct Options {
@@ -54,6 +55,7 @@ struct Options {
   bool mirror = true;
   bool undo_leg_swap = PipelineConfig{}.undo_leg_swap;
   bool knee_bend_test = PipelineConfig{}.knee_bend_test;
+  bool elbow_bend_test = PipelineConfig{}.elbow_bend_test;
   bool quiet = false;
 };
 
@@ -119,6 +121,7 @@ Options parse_options(int argc, char** argv) {
     else if (a == "--no-mirror") o.mirror = false;
     else if (a == "--no-undo-leg-swap") o.undo_leg_swap = false;
     else if (a == "--no-knee-bend-test") o.knee_bend_test = false;
+    else if (a == "--no-elbow-bend-test") o.elbow_bend_test = false;
     else if (a == "--quiet") o.quiet = true;
     else throw UsageError{"unknown option '" + a + "'"};
   }
@@ -234,6 +237,7 @@ int run(const Options& o) {
   config.noisy_smoothing_s = o.noisy_smoothing_s;
   config.undo_leg_swap = o.undo_leg_swap;
   config.knee_bend_test = o.knee_bend_test;
+  config.elbow_bend_test = o.elbow_bend_test;
   config.search_top_k = o.search_top_k;
   config.match_separation_samples = o.match_separation_samples;
   config.history_frames = o.history_frames;

@@ -134,9 +134,9 @@ TEST_CASE("Injected faults are repaired to at most 40% of the raw error", "[pipe
   WARN("faulty frames: " << faulty_frames << ", raw " << raw_mm << " mm, repaired " << ours_mm
                          << " mm (" << 100.0 * ours_mm / raw_mm << "%); clean frames: " << clean_frames << ", changed "
                          << clean_mm << " mm");
-  // Issue 5's goal is ours <= 40% of raw; measured here: 40.9% (docs/pipeline.md). The
-  // goal is NOT met; this bound guards the measured figure against regressions.
-  CHECK(ours_mm <= 0.44 * raw_mm);
+  // Issue 5's goal is ours <= 40% of raw; measured here: 38.4% (docs/pipeline.md; 38.0%
+  // with seed base 1 and 16 draws). This bound guards the goal.
+  CHECK(ours_mm <= 0.40 * raw_mm);
   CHECK(clean_mm <= 5.0);
 }
 
@@ -243,44 +243,56 @@ TEST_CASE("Swapped legs are exchanged back instead of replaced from the database
   CHECK(r.default_mm < 0.5 * r.other_mm);
 }
 
-TEST_CASE("Knees bent backwards are low by their hinge bend; elbows are not judged", "[pipeline]") {
-  // Hyperextensions alone: with PipelineConfig::knee_bend_test (the default) the range-of-
-  // motion cue judges the knees' hinge bend (and nothing else), so a knee bent backwards
-  // is low and replaced; without it the pipeline's range-of-motion cue is off entirely.
+TEST_CASE("Knees and elbows bent backwards are low by their hinge bend, the elbows behind the convention gate", "[pipeline]") {
+  // Hyperextensions alone: with PipelineConfig::knee_bend_test and elbow_bend_test (the
+  // defaults) the range-of-motion cue judges the knees' and the elbows' hinge bend (and
+  // nothing else; the elbows behind the per-stream convention gate), so a knee or elbow
+  // bent backwards is low and replaced; without both the range-of-motion cue is off.
   REQUIRE(PipelineConfig().knee_bend_test);
+  REQUIRE(PipelineConfig().elbow_bend_test);
   REQUIRE_FALSE(PipelineConfig().confidence.range_of_motion_enabled);
-  PipelineConfig off;
+  PipelineConfig off, knees_only;
   off.knee_bend_test = false;
+  off.elbow_bend_test = false;
+  knees_only.elbow_bend_test = false;
   const HeldOut h = make_held_out("13_30");
   const Pipeline<> p(h.database, h.limits);
-  // What runs: the cue on, bend only, for exactly the knees.
+  // What runs: the cue on, bend only, for exactly the knees and the elbows, the elbows gated.
   const ConfidenceConfig& c = p.config().confidence;
   CHECK(c.range_of_motion_enabled);
   CHECK(c.range_of_motion_hinge_bend_only);
   const Skeleton& s = h.database.skeleton();
   const auto is_knee = [&](int j) { return s.joint_name(j) == "lShin" || s.joint_name(j) == "rShin"; };  // the CMU rig's knees
+  const auto is_elbow = [&](int j) { return s.joint_name(j) == "lForeArm" || s.joint_name(j) == "rForeArm"; };
   for (int j = 0; j < s.joint_count(); ++j) {
     INFO(s.joint_name(j));
-    CHECK(c.range_of_motion_joints[static_cast<std::size_t>(j)] == is_knee(j));
+    CHECK(c.range_of_motion_joints[static_cast<std::size_t>(j)] == (is_knee(j) || is_elbow(j)));
+    CHECK(c.range_of_motion_convention_gated[static_cast<std::size_t>(j)] == is_elbow(j));
   }
   CHECK_FALSE(Pipeline<>(h.database, h.limits, off).config().confidence.range_of_motion_enabled);
+  const ConfidenceConfig k = Pipeline<>(h.database, h.limits, knees_only).config().confidence;
+  for (int j = 0; j < s.joint_count(); ++j) CHECK(k.range_of_motion_joints[static_cast<std::size_t>(j)] == is_knee(j));
 
-  long long knee_low = 0, other_low = 0;
+  long long knee_low = 0, elbow_low = 0, other_low = 0;
   const OneFaultRun r = run_one_fault(eval::FaultType::hyperextension, 3, {"13_30", "09_12", "06_15"}, off,
                                       [&](bool, const PipelineOutput& a, const PipelineOutput& b, const Frame& f) {
                                         for (int j = 0; j < f.pose.joint_count; ++j) {
                                           const auto ju = static_cast<std::size_t>(j);
                                           CHECK(b.labels.decided_by[ju] != Cue::range_of_motion);
                                           if (a.labels.decided_by[ju] != Cue::range_of_motion) continue;
-                                          ++(is_knee(j) ? knee_low : other_low);
+                                          ++(is_knee(j) ? knee_low : is_elbow(j) ? elbow_low : other_low);
                                         }
                                       });
-  WARN("hyperextensions, " << r.faulty << " faulty frames (knee joint-frames low by range of motion " << knee_low
-                           << "): raw " << r.raw_mm << " mm, without the knee test " << r.other_mm << " mm, with it "
-                           << r.default_mm << " mm");
+  const OneFaultRun e = run_one_fault(eval::FaultType::hyperextension, 3, {"13_30", "09_12", "06_15"}, knees_only,
+                                      [](bool, const PipelineOutput&, const PipelineOutput&, const Frame&) {});
+  WARN("hyperextensions, " << r.faulty << " faulty frames (joint-frames low by range of motion: knees " << knee_low
+                           << ", elbows " << elbow_low << "): raw " << r.raw_mm << " mm, without the tests " << r.other_mm
+                           << " mm, knees alone " << e.other_mm << " mm, knees and elbows " << r.default_mm << " mm");
   CHECK(knee_low > 0);
+  CHECK(elbow_low > 0);
   CHECK(other_low == 0);
   CHECK(r.default_mm < 0.8 * r.other_mm);
+  CHECK(e.default_mm < 0.97 * e.other_mm);  // the elbows' share: measured 5.41 against 5.83 mm
 }
 
 TEST_CASE("The blended database matches lie apart in time: the greedy choice from Eq. 1's best eight", "[pipeline]") {

@@ -254,6 +254,31 @@ TEST_CASE("posegraft-repair --no-knee-bend-test: a knee bent backwards is replac
   CHECK(err_a < 0.5 * err_in);
 }
 
+TEST_CASE("posegraft-repair --no-elbow-bend-test: an elbow bent backwards is replaced by default, passed through with it", "[cli]") {
+  // The left elbow bent 25-45 degrees backwards for 0.4 s, after the convention gate's
+  // first 2 s and below its 20 % share (the clip is 2.6 s long): by default the elbows' hinge-bend test
+  // (PipelineConfig::elbow_bend_test) holds it low and it is replaced; with
+  // --no-elbow-bend-test only the jump at its start and end is noticed.
+  Workspace w;
+  io::BvhFile in = io::read_bvh(w.input.string());
+  const Skeleton& s = in.motion.skeleton;
+  const Motion truth = in.motion;
+  const int elbow = s.index_of("lForeArm");
+  REQUIRE(elbow >= 0);
+  const int first = static_cast<int>(std::ceil(2.05 / in.motion.frame_time_s)), count = static_cast<int>(0.4 / in.motion.frame_time_s);
+  REQUIRE(in.motion.frame_count() >= first + count);
+  const glm::vec3 hinge_axis = LimitTable::defaults_for(s).limit(elbow).reference;
+  for (int f = first; f < first + count; ++f)
+    in.motion.frames[static_cast<std::size_t>(f)].local_rotations[static_cast<std::size_t>(elbow)] =
+        math::from_axis_angle(hinge_axis, -(35.f + 10.f * std::sin(static_cast<float>(f - first) * 0.105f)) * math::kPi / 180.f);
+  // the second half: past the onset, where only the bend can tell
+  const auto [err_in, err_a, err_b] =
+      three_errors_mm(s, in.motion, w.repair_with_and_without(in, "--no-elbow-bend-test"), truth, first + count / 2, first + count);
+  INFO("mean joint error, mm: input " << err_in << ", default " << err_a << ", --no-elbow-bend-test " << err_b);
+  CHECK(err_a < 0.5 * err_b);
+  CHECK(err_a < 0.5 * err_in);
+}
+
 TEST_CASE("posegraft-repair --history-frames: a frozen arm from the walk's own earlier steps or from the database", "[cli]") {
   // The left arm held still for 0.8 s of a walk (a tracker that lost it): by
   // default the replacement may come from the input's own earlier steps, with

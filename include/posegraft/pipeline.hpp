@@ -95,6 +95,14 @@ struct PipelineConfig {
   /// 11.1 / 1.28 -> 9.7 / 1.23 (CMU rig), 29.5 / 3.26 -> 27.2 / 3.22 (Kinect v2 layout).
   /// The Pipeline's config() then shows the cue on, bend only, for the knees alone.
   bool knee_bend_test = true;
+  /// With knee_bend_test's conditions, judge the elbows (the arms' hinges) the same way,
+  /// behind ConfidenceConfig's per-stream convention gate
+  /// (range_of_motion_convention_gated): not in the stream's first 2 s, and never once an
+  /// elbow has read bent backwards in 20 % of its frames (a rig convention such as the
+  /// half-turn upper-arm roll of CMU 01_01 / 13_18, not a tracking fault). Measured
+  /// (docs/pipeline.md, "Elbows bent backwards"): leave-one-subject-out faulty / clean mm
+  /// 9.6 / 1.21 -> 9.0 / 1.18 (CMU rig), 26.4 / 3.18 -> 24.1 / 3.53 (Kinect v2 layout).
+  bool elbow_bend_test = true;
   ReplacementWeights weights;
   IntegratorConfig integrator;
   /// Matches returned by Eq. 1 and blended into the replacement (1..kMaxTopK).
@@ -222,7 +230,8 @@ class Pipeline {
   const Solver& solver() const noexcept { return solver_; }
 
  private:
-  // config with PipelineConfig::knee_bend_test applied to its ConfidenceConfig (setup).
+  // config with PipelineConfig::knee_bend_test and elbow_bend_test applied to its
+  // ConfidenceConfig (setup).
   static PipelineConfig with_knee_bend_test(const Skeleton& skeleton, PipelineConfig config);
   void compose_match(int sample, const Pose& facing, Pose& out) const noexcept;
   /// A replaced root: the heading-free `tilt` under the heading of `facing` (the avatar
@@ -332,12 +341,17 @@ Pipeline<Components>::Pipeline(const Database& database, Limits limits, Pipeline
 template <class Components>
 PipelineConfig Pipeline<Components>::with_knee_bend_test(const Skeleton& skeleton, PipelineConfig config) {
   ConfidenceConfig& c = config.confidence;
-  if (!config.knee_bend_test || c.range_of_motion_enabled) return config;
+  if ((!config.knee_bend_test && !config.elbow_bend_test) || c.range_of_motion_enabled) return config;
   c.range_of_motion_enabled = true;
   c.range_of_motion_hinge_bend_only = true;
   c.range_of_motion_joints.fill(false);
-  for (const Limb& limb : find_limbs(skeleton))
-    if (limb.leg && limb.hinge >= 0) c.range_of_motion_joints[static_cast<std::size_t>(limb.hinge)] = true;
+  c.range_of_motion_convention_gated.fill(false);
+  for (const Limb& limb : find_limbs(skeleton)) {
+    if (limb.hinge < 0 || !(limb.leg ? config.knee_bend_test : config.elbow_bend_test)) continue;
+    const auto hu = static_cast<std::size_t>(limb.hinge);
+    c.range_of_motion_joints[hu] = true;
+    c.range_of_motion_convention_gated[hu] = !limb.leg;
+  }
   return config;
 }
 
