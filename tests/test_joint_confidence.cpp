@@ -198,6 +198,39 @@ TEST_CASE("Range of motion judges only the joints of range_of_motion_joints", "[
   }
 }
 
+TEST_CASE("Range of motion, hyperextension only: a hinge folded past its flexion limit does not fire", "[confidence][range]") {
+  // Bend only: the left knee and elbow folded 20 degrees past their flexion limit fire;
+  // with range_of_motion_hyperextension_only they do not, and bent backwards they still do.
+  for (const Skeleton& s : all_skeletons()) {
+    INFO(s.name());
+    const LimitTable limits = LimitTable::defaults_for(s);
+    for (bool leg : {false, true}) {
+      const int hinge = limb_of(eval::find_limbs(s), leg, true)->hinge;
+      REQUIRE(hinge >= 0);
+      const auto hu = static_cast<std::size_t>(hinge);
+      INFO(s.joint_name(hinge));
+      const JointLimit& l = limits.limit(hinge);
+      for (bool backwards : {false, true}) {
+        std::vector<Frame> frames = to_frames(synthetic_motion(s, 20));
+        const float angle = backwards ? -40.f * kDeg : l.swing_u_pos + 20.f * kDeg;
+        for (Frame& f : frames) f.pose.local_rotations[hu] = math::from_axis_angle(l.reference, angle);
+        for (bool hyper_only : {false, true}) {
+          ConfidenceConfig c;
+          c.range_of_motion_hinge_bend_only = true;
+          c.range_of_motion_hyperextension_only[hu] = hyper_only;
+          JointConfidence<> jc(s, limits, c);
+          const bool fires = backwards || !hyper_only;
+          for (const ConfidenceLabels& out : run(jc, frames)) {
+            INFO("backwards " << backwards << ", hyperextension only " << hyper_only);
+            CHECK((out.range_of_motion[hu] > 0.f) == fires);
+            CHECK((out.decided_by[hu] == Cue::range_of_motion) == fires);
+          }
+        }
+      }
+    }
+  }
+}
+
 TEST_CASE("Range of motion behind the convention gate: brief faults fire, a stream's convention does not", "[confidence][range]") {
   // The left elbow gated (range_of_motion_convention_gated), bend only, 30 fps. Three
   // streams of 150 frames (5 s): bent 40 degrees backwards (a) in frames 90-104 only,

@@ -116,10 +116,15 @@ TEST_CASE("Hinge bend only: where the bone points in the hinge plane; off-axis, 
         CHECK(t.hinge_bend_violation_rad(j, math::from_axis_angle(l.reference, 90.f * kDeg)) == 0.f);
         CHECK(t.hinge_bend_violation_rad(j, math::from_axis_angle(l.reference, -40.f * kDeg)) == Approx(30.f * kDeg).margin(1e-3));
         CHECK(t.hinge_bend_violation_rad(j, math::from_axis_angle(l.reference, l.swing_u_pos + 20.f * kDeg)) == Approx(20.f * kDeg).margin(1e-3));
+        // the backward side alone: a flexion past the limit is no hyperextension
+        CHECK(t.hinge_hyperextension_rad(j, math::from_axis_angle(l.reference, 90.f * kDeg)) == 0.f);
+        CHECK(t.hinge_hyperextension_rad(j, math::from_axis_angle(l.reference, -40.f * kDeg)) == Approx(30.f * kDeg).margin(1e-3));
+        CHECK(t.hinge_hyperextension_rad(j, math::from_axis_angle(l.reference, l.swing_u_pos + 20.f * kDeg)) == 0.f);
         // a roll of the bone about itself (applied first, in the bone's own frame) does
         // not move it: never a bend violation, although violation_rad reports it
         const glm::quat twisted = math::from_axis_angle(l.reference, 60.f * kDeg) * math::from_axis_angle(l.axis, 170.f * kDeg);
         CHECK(t.hinge_bend_violation_rad(j, twisted) == Approx(0.f).margin(1e-4));
+        CHECK(t.hinge_hyperextension_rad(j, twisted) == Approx(0.f).margin(1e-4));
         CHECK(t.violation_rad(j, twisted) > 50.f * kDeg);
         // an off-axis bend is not judged here
         CHECK(t.hinge_bend_violation_rad(j, math::from_axis_angle(off, 45.f * kDeg)) == Approx(0.f).margin(1e-4));

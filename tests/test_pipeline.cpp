@@ -268,6 +268,7 @@ TEST_CASE("Knees and elbows bent backwards are low by their hinge bend, the elbo
     INFO(s.joint_name(j));
     CHECK(c.range_of_motion_joints[static_cast<std::size_t>(j)] == (is_knee(j) || is_elbow(j)));
     CHECK(c.range_of_motion_convention_gated[static_cast<std::size_t>(j)] == is_elbow(j));
+    CHECK(c.range_of_motion_hyperextension_only[static_cast<std::size_t>(j)] == is_elbow(j));
   }
   CHECK_FALSE(Pipeline<>(h.database, h.limits, off).config().confidence.range_of_motion_enabled);
   const ConfidenceConfig k = Pipeline<>(h.database, h.limits, knees_only).config().confidence;

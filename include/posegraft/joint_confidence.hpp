@@ -204,6 +204,11 @@ struct ConfidenceConfig {
   /// it repairs hyperextensions far better but fires on every frame of the two CMU clips
   /// whose upper arm is rolled by half a turn (01_01, 13_18), so it is not a default.
   bool range_of_motion_hinge_bend_only = false;
+  /// With range_of_motion_hinge_bend_only, per joint (default: none): judge the backward
+  /// side alone (Limits::hinge_hyperextension_rad), so a hinge folded past its flexion
+  /// limit does not fire. PipelineConfig::elbow_bend_test sets it for the elbows: clean
+  /// CMU motion folds elbows past the 150 degree limit, never knees (docs/pipeline.md).
+  std::array<bool, kMaxJoints> range_of_motion_hyperextension_only;
   /// The joints the range-of-motion cue judges (default: all); the others score 0 on it.
   /// PipelineConfig::knee_bend_test uses it to judge the knees alone.
   std::array<bool, kMaxJoints> range_of_motion_joints;
@@ -262,6 +267,7 @@ struct ConfidenceConfig {
     continuity_scale.fill(1.f);
     range_of_motion_joints.fill(true);
     range_of_motion_convention_gated.fill(false);
+    range_of_motion_hyperextension_only.fill(false);
     evaluate.fill(true);
   }
 };
@@ -393,6 +399,22 @@ template <class L, class = void>
 struct has_hinge_bend : std::false_type {};
 template <class L>
 struct has_hinge_bend<L, std::void_t<decltype(std::declval<const L&>().hinge_bend_violation_rad(0, glm::quat()))>> : std::true_type {};
+template <class L, class = void>
+struct has_hinge_hyperextension : std::false_type {};
+template <class L>
+struct has_hinge_hyperextension<L, std::void_t<decltype(std::declval<const L&>().hinge_hyperextension_rad(0, glm::quat()))>>
+    : std::true_type {};
+template <class L>
+float hinge_bend_violation(const L& limits, int j, const glm::quat& q) noexcept;
+/// Limits::hinge_hyperextension_rad; a Limits type without it: hinge_bend_violation.
+template <class L>
+float hinge_hyperextension(const L& limits, int j, const glm::quat& q) noexcept {
+  if constexpr (has_hinge_hyperextension<L>::value) {
+    return limits.hinge_hyperextension_rad(j, q);
+  } else {
+    return hinge_bend_violation(limits, j, q);
+  }
+}
 template <class L>
 float hinge_bend_violation(const L& limits, int j, const glm::quat& q) noexcept {
   if constexpr (has_hinge_bend<L>::value) {
@@ -627,8 +649,10 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     // range of motion
     const bool judged = c.range_of_motion_enabled && c.range_of_motion_joints[ju];
     float rom = !judged ? 0.f
-                : c.range_of_motion_hinge_bend_only ? detail_confidence::hinge_bend_violation(limits_, j, q)
-                                                    : limits_.violation_rad(j, q);
+                : c.range_of_motion_hinge_bend_only
+                    ? (c.range_of_motion_hyperextension_only[ju] ? detail_confidence::hinge_hyperextension(limits_, j, q)
+                                                             : detail_confidence::hinge_bend_violation(limits_, j, q))
+                    : limits_.violation_rad(j, q);
     if (judged && c.range_of_motion_convention_gated[ju]) {
       if (convention_frames_[ju]++ == 0) convention_since_s_[ju] = now;
       if (rom > c.range_enter_rad) ++convention_out_[ju];

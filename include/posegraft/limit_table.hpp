@@ -172,6 +172,12 @@ class LimitTable {
   /// "backwards" points where a normal flexion points (the CMU 01_01 / 13_18 elbows,
   /// SOURCES.md) and is no violation; the off-axis component and the twist are ignored.
   float hinge_bend_violation_rad(int joint, const glm::quat& local) const noexcept;
+  /// The backward part of hinge_bend_violation_rad alone: how far (radians) the bend lies
+  /// beyond the hyperextension tolerance; a flexion past the flexion limit is 0. Clean
+  /// motion folds elbows past the 150 degree AAOS limit (shared CMU clips: up to ~157
+  /// degrees), a tracker's bent-backwards limb is what the pipeline's hinge tests are for
+  /// (docs/pipeline.md, "Elbows bent backwards").
+  float hinge_hyperextension_rad(int joint, const glm::quat& local) const noexcept;
   /// The nearest rotation inside the limits (the swing pulled radially onto the
   /// boundary, the twist clamped); `local` itself when inside.
   glm::quat clamp(int joint, const glm::quat& local) const noexcept;
@@ -367,6 +373,14 @@ inline float LimitTable::hinge_bend_violation_rad(int joint, const glm::quat& lo
   if (bend > l.swing_u_pos) return bend - l.swing_u_pos;
   if (bend < -l.swing_u_neg) return -l.swing_u_neg - bend;
   return 0.f;
+}
+
+inline float LimitTable::hinge_hyperextension_rad(int joint, const glm::quat& local) const noexcept {
+  const JointLimit& l = limits_[static_cast<std::size_t>(joint)];
+  if (l.kind != LimitKind::hinge) return 0.f;
+  const glm::vec3 d = math::normalize_or_identity(local) * l.axis;
+  const float bend = std::atan2(glm::dot(d, glm::cross(l.reference, l.axis)), glm::dot(d, l.axis));
+  return bend < -l.swing_u_neg ? -l.swing_u_neg - bend : 0.f;
 }
 
 inline LimitCoordinates LimitTable::coordinates(int joint, const glm::quat& local) const noexcept {

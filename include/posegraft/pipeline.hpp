@@ -95,13 +95,15 @@ struct PipelineConfig {
   /// 11.1 / 1.28 -> 9.7 / 1.23 (CMU rig), 29.5 / 3.26 -> 27.2 / 3.22 (Kinect v2 layout).
   /// The Pipeline's config() then shows the cue on, bend only, for the knees alone.
   bool knee_bend_test = true;
-  /// With knee_bend_test's conditions, judge the elbows (the arms' hinges) the same way,
-  /// behind ConfidenceConfig's per-stream convention gate
+  /// With knee_bend_test's conditions, judge the elbows (the arms' hinges) too, by the
+  /// backward side of their bend alone (ConfidenceConfig::range_of_motion_hyperextension_only:
+  /// clean motion folds elbows past their 150 degree flexion limit), and behind
+  /// ConfidenceConfig's per-stream convention gate
   /// (range_of_motion_convention_gated): not in the stream's first 2 s, and never once an
   /// elbow has read bent backwards in 20 % of its frames (a rig convention such as the
   /// half-turn upper-arm roll of CMU 01_01 / 13_18, not a tracking fault). Measured
   /// (docs/pipeline.md, "Elbows bent backwards"): leave-one-subject-out faulty / clean mm
-  /// 9.6 / 1.21 -> 9.0 / 1.18 (CMU rig), 26.4 / 3.18 -> 24.1 / 3.53 (Kinect v2 layout).
+  /// 9.6 / 1.21 -> 9.0 / 1.18 (CMU rig), 26.4 / 3.18 -> 23.6 / 3.00 (Kinect v2 layout).
   bool elbow_bend_test = true;
   ReplacementWeights weights;
   IntegratorConfig integrator;
@@ -351,6 +353,7 @@ PipelineConfig Pipeline<Components>::with_knee_bend_test(const Skeleton& skeleto
     const auto hu = static_cast<std::size_t>(limb.hinge);
     c.range_of_motion_joints[hu] = true;
     c.range_of_motion_convention_gated[hu] = !limb.leg;
+    c.range_of_motion_hyperextension_only[hu] = !limb.leg;
   }
   return config;
 }
