@@ -1,13 +1,18 @@
 // Retargeting the CMU BVH rig onto the built-in sensor layouts: bone directions of
 // the target's forward kinematics against the source BVH's, twist, errors.
+#include <posegraft/adapters/positions_to_rotations.hpp>
 #include <posegraft/io/bvh.hpp>
 #include <posegraft/layouts.hpp>
+#include <posegraft/limbs.hpp>
+#include <posegraft/limit_table.hpp>
 #include <posegraft/retarget.hpp>
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
+#include <vector>
 
 using namespace posegraft;
 
@@ -129,8 +134,19 @@ TEST_CASE("Rest alignment: target identity is the target T-pose; the CMU rest ma
                                 gs.positions_m[static_cast<std::size_t>(m.skeleton.index_of("lForeArm"))];
   CHECK(angle_deg(cmu_forearm, glm::vec3(1.f, 0.f, 0.f)) > 10.f);
   CHECK(angle_deg(gt.positions_m[static_cast<std::size_t>(w)] - gt.positions_m[static_cast<std::size_t>(e)], cmu_forearm) < 0.1f);
-  // ... and every local rotation stays small (both rigs stand in a T-pose).
-  for (int j = 0; j < k.joint_count(); ++j) CHECK(math::angle(t.local_rotations[static_cast<std::size_t>(j)]) < 0.6f);
+  // ... and every local rotation stays small (both rigs stand in a T-pose), but for the
+  // upper arms: they carry cmu_joint_map's arm roll (kCmuArmRollRad, about the bone), since
+  // the CMU T-pose holds its arms rolled by that much against the target's hinge plane.
+  for (int j = 0; j < k.joint_count(); ++j) {
+    INFO(k.joint_name(j));
+    const float a = math::angle(t.local_rotations[static_cast<std::size_t>(j)]);
+    if (k.joint_name(j) == "ShoulderLeft" || k.joint_name(j) == "ShoulderRight") {
+      CHECK(a > std::abs(kCmuArmRollRad));
+      CHECK(a < std::abs(kCmuArmRollRad) + 0.25f);
+    } else {
+      CHECK(a < 0.6f);
+    }
+  }
   // Root: the CMU hip height scaled to the target's rest root height.
   const Pose f1 = m.frames[1];
   Pose t1;
@@ -200,4 +216,72 @@ TEST_CASE("Joint maps are validated", "[retarget]") {
   for (JointMapEntry& e : no_twist.entries)
     if (e.target == "ElbowLeft") e.twist_source.clear();
   CHECK_THROWS_WITH(Retargeter(m.skeleton, k, no_twist), Catch::Contains("needs twist_source"));
+  JointMap bad_roll = map;
+  for (JointMapEntry& e : bad_roll.entries)
+    if (e.target == "HandTipLeft") e.roll_rad = 0.1f;
+  CHECK_THROWS_WITH(Retargeter(m.skeleton, k, bad_roll), Catch::Contains("'HandTipLeft': roll_rad on a joint without children"));
+  JointMap side_roll = map;
+  for (JointMapEntry& e : side_roll.entries)
+    if (e.target == "SpineBase") e.roll_rad = 0.1f;
+  CHECK_THROWS_WITH(Retargeter(m.skeleton, k, side_roll), Catch::Contains("'SpineBase': roll_rad with side_left/side_right"));
+  JointMap nan_roll = map;
+  nan_roll.entries[5].roll_rad = std::nanf("");
+  CHECK_THROWS_WITH(Retargeter(m.skeleton, k, nan_roll), Catch::Contains("roll_rad is not finite"));
+}
+
+TEST_CASE("Retargeted elbows bend in the target layout's hinge plane, as the positions adapter's do", "[retarget]") {
+  // Every frame of four sample clips whose elbow is bent more than 20 degrees: the
+  // direction of the bend about the bone (0 = the plane of the target's
+  // LimitTable::defaults_for hinge) is within a few degrees of 0, on both arms of every
+  // built-in layout; without cmu_joint_map's arm roll it is ~27 degrees off. The upper
+  // arm agrees with adapters::PositionsToRotations solved from the retargeted positions
+  // (which takes its twist from the elbow bend).
+  for (const Skeleton& k : {layouts::kinect_v2(), layouts::nite2(), layouts::azure_kinect()}) {
+    const LimitTable limits = LimitTable::defaults_for(k);
+    const adapters::PositionsToRotations p2r(k);
+    for (bool rolled : {true, false}) {
+      JointMap map = cmu_joint_map(k);
+      if (!rolled)
+        for (JointMapEntry& e : map.entries) e.roll_rad = 0.f;
+      std::vector<float> psi, upper_arm;
+      for (const char* clip : {"05_02", "07_12", "13_30", "06_15"}) {
+        const Motion m = io::read_bvh(kCmu + clip + ".bvh").motion;
+        const Retargeter r(m.skeleton, k, map);
+        for (int f = kCmuConversionFrames; f < m.frame_count(); f += 4) {
+          Pose t;
+          r.apply(m.frames[static_cast<std::size_t>(f)], t);
+          GlobalPose g;
+          forward_kinematics(k, t, g);
+          Frame in(k.joint_count()), solved(k.joint_count());
+          for (int j = 0; j < k.joint_count(); ++j) in.position_m[static_cast<std::size_t>(j)] = g.positions_m[static_cast<std::size_t>(j)];
+          in.has_positions = true;
+          p2r.solve(in, solved);
+          for (const Limb& limb : find_limbs(k)) {
+            if (limb.leg) continue;
+            const auto h = static_cast<std::size_t>(limb.hinge);
+            const JointLimit& l = limits.limit(limb.hinge);
+            const glm::vec3 d = t.local_rotations[h] * l.axis;
+            if (glm::dot(d, l.axis) > std::cos(20.f * math::kPi / 180.f)) continue;
+            const float side = limb.left ? 1.f : -1.f;
+            psi.push_back(side * std::atan2(glm::dot(d, l.reference), glm::dot(d, glm::cross(l.reference, l.axis))) * 180.f / math::kPi);
+            const auto u = static_cast<std::size_t>(limb.chain.front());
+            upper_arm.push_back(math::geodesic_angle(t.local_rotations[u], solved.pose.local_rotations[u]) * 180.f / math::kPi);
+          }
+        }
+      }
+      REQUIRE(psi.size() > 500);
+      std::sort(psi.begin(), psi.end());
+      std::sort(upper_arm.begin(), upper_arm.end());
+      const float median = psi[psi.size() / 2], upper_median = upper_arm[upper_arm.size() / 2];
+      INFO(k.name() << (rolled ? "" : ", without the roll") << ": bend direction median " << median << " deg, upper arm against the adapter median "
+                    << upper_median << " deg (" << psi.size() << " joint-frames)");
+      if (rolled) {  // 65 shared clips: median within 1 degree; these four: 2.7-3.2 degrees
+        CHECK(std::abs(median) < 5.f);
+        CHECK(upper_median < 10.f);
+      } else {
+        CHECK(std::abs(median) > 20.f);
+        CHECK(upper_median > 20.f);
+      }
+    }
+  }
 }

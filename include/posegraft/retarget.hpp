@@ -55,6 +55,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -76,6 +77,11 @@ struct JointMapEntry {
   /// Alternative to twist_source for a joint with children: target joints whose
   /// right -> left line is aligned with the line between their source points.
   std::string side_left, side_right;
+  /// Optional, for a joint with twist_source: a roll (radians, right-handed) about the
+  /// target bone, applied after the bone is aimed. It changes no joint position; it moves
+  /// the source's rotation convention onto the target's. cmu_joint_map uses it for the
+  /// arms (kCmuArmRollRad).
+  float roll_rad = 0.f;
 };
 
 /// Correspondence from a source rig to a target layout: one entry per target joint.
@@ -83,6 +89,17 @@ struct JointMap {
   std::string name;  ///< e.g. "cmu->kinect_v2", for messages
   std::vector<JointMapEntry> entries;
 };
+
+/// Roll of the left upper arm and forearm (the right: its negative) in cmu_joint_map's
+/// maps. Without it the retargeted elbows bend in a plane turned by 27.5 degrees about
+/// the bone from the one the target layouts define: the median over every frame bent
+/// more than 20 degrees of the 65 shared CMU clips with a consistent elbow (01_01 and
+/// 13_18 aside), the same for Kinect v2, NiTE2 and Azure Kinect within 1 degree
+/// (docs/database.md, "The arms' roll"). That plane is the one LimitTable::defaults_for
+/// and adapters::PositionsToRotations (upper arm twist from the elbow bend) use, so a
+/// database retargeted without the roll disagreed with every sensor stream by ~27
+/// degrees of upper-arm roll. The knees bend within 1 degree of their plane unrolled.
+inline constexpr float kCmuArmRollRad = -27.5f * 3.14159265358979f / 180.f;
 
 /// Built-in map from the CMU BVH rig (shared/data/mocap/cmu, 43 joints: hip, abdomen,
 /// chest, neck, head, l/rCollar, l/rShldr, ...) to a built-in layout, chosen by
@@ -130,6 +147,7 @@ class Retargeter {
     glm::vec3 rest_dir{0};     // target rest direction of the bone to `child`, world
     glm::vec3 rest_side{0};    // target rest direction right -> left, world
     glm::quat align = math::identity();  // A_j
+    glm::quat roll = math::identity();   // about the target rest bone (JointMapEntry::roll_rad)
   };
 
   void solve_globals(const GlobalPose& src, std::array<glm::quat, kMaxJoints>& global,
@@ -180,8 +198,9 @@ inline JointMap cmu_joint_map(const Skeleton& target) {
   JointMap m;
   m.name = "cmu->" + target.name();
   auto add = [&](const char* t, const char* s, const char* twist, const char* tip = "", float fraction = 1.f,
-                 glm::vec3 offset = glm::vec3(0.f)) {
+                 glm::vec3 offset = glm::vec3(0.f), float roll = 0.f) {
     JointMapEntry e;
+    e.roll_rad = roll;
     e.target = t;
     e.source = s;
     e.twist_source = twist;
@@ -212,8 +231,9 @@ inline JointMap cmu_joint_map(const Skeleton& target) {
       const std::string shl = cmu(c, "Shldr"), fa = cmu(c, "ForeArm"), hand = cmu(c, "Hand");
       const std::string mid1 = cmu(c, "Mid1"), mid2e = cmu(c, "Mid2/end"), th = cmu(c, "Thumb2/end");
       const std::string thigh = cmu(c, "Thigh"), shin = cmu(c, "Shin"), foot = cmu(c, "Foot"), toe = cmu(c, "Foot/end");
-      add(("Shoulder" + S).c_str(), shl.c_str(), shl.c_str());
-      add(("Elbow" + S).c_str(), fa.c_str(), fa.c_str());
+      const float roll = c == 'l' ? kCmuArmRollRad : -kCmuArmRollRad;
+      add(("Shoulder" + S).c_str(), shl.c_str(), shl.c_str(), "", 1.f, glm::vec3(0.f), roll);
+      add(("Elbow" + S).c_str(), fa.c_str(), fa.c_str(), "", 1.f, glm::vec3(0.f), roll);
       add(("Wrist" + S).c_str(), hand.c_str(), hand.c_str());
       add(("Hand" + S).c_str(), hand.c_str(), hand.c_str(), mid1.c_str(), 0.5f);
       add(("HandTip" + S).c_str(), hand.c_str(), "", mid2e.c_str());
@@ -234,8 +254,9 @@ inline JointMap cmu_joint_map(const Skeleton& target) {
       const std::string S(side);
       const std::string shl = cmu(c, "Shldr"), fa = cmu(c, "ForeArm"), hand = cmu(c, "Hand"), mid1 = cmu(c, "Mid1");
       const std::string thigh = cmu(c, "Thigh"), shin = cmu(c, "Shin"), foot = cmu(c, "Foot");
-      add((S + "_SHOULDER").c_str(), shl.c_str(), shl.c_str());
-      add((S + "_ELBOW").c_str(), fa.c_str(), fa.c_str());
+      const float roll = c == 'l' ? kCmuArmRollRad : -kCmuArmRollRad;
+      add((S + "_SHOULDER").c_str(), shl.c_str(), shl.c_str(), "", 1.f, glm::vec3(0.f), roll);
+      add((S + "_ELBOW").c_str(), fa.c_str(), fa.c_str(), "", 1.f, glm::vec3(0.f), roll);
       add((S + "_HAND").c_str(), hand.c_str(), hand.c_str(), mid1.c_str(), 0.5f);
       add((S + "_HIP").c_str(), thigh.c_str(), thigh.c_str());
       add((S + "_KNEE").c_str(), shin.c_str(), shin.c_str());
@@ -257,8 +278,9 @@ inline JointMap cmu_joint_map(const Skeleton& target) {
       const std::string thigh = cmu(c, "Thigh"), shin = cmu(c, "Shin"), foot = cmu(c, "Foot"), toe = cmu(c, "Foot/end");
       const std::string eye = c == 'l' ? "leftEye" : "rightEye";
       add(("CLAVICLE_" + S).c_str(), col.c_str(), col.c_str());
-      add(("SHOULDER_" + S).c_str(), shl.c_str(), shl.c_str());
-      add(("ELBOW_" + S).c_str(), fa.c_str(), fa.c_str());
+      const float roll = c == 'l' ? kCmuArmRollRad : -kCmuArmRollRad;
+      add(("SHOULDER_" + S).c_str(), shl.c_str(), shl.c_str(), "", 1.f, glm::vec3(0.f), roll);
+      add(("ELBOW_" + S).c_str(), fa.c_str(), fa.c_str(), "", 1.f, glm::vec3(0.f), roll);
       add(("WRIST_" + S).c_str(), hand.c_str(), hand.c_str());
       add(("HAND_" + S).c_str(), hand.c_str(), hand.c_str(), mid1.c_str(), 0.5f);
       add(("HANDTIP_" + S).c_str(), hand.c_str(), "", mid2e.c_str());
@@ -300,6 +322,7 @@ inline Retargeter::Retargeter(const Skeleton& source, const Skeleton& target, co
   for (int t = 0; t < n; ++t) {
     const JointMapEntry* e = entry[static_cast<std::size_t>(t)];
     if (!e) throw Error(where, 0, "target joint '" + target.joint_name(t) + "' has no entry");
+    if (!std::isfinite(e->roll_rad)) throw Error(where, 0, "entry for '" + e->target + "': roll_rad is not finite");
     Resolved& r = joints_[static_cast<std::size_t>(t)];
     r.anchor = source_joint(e->source, e->target);
     glm::vec3 local = e->source_offset_m;
@@ -325,6 +348,7 @@ inline Retargeter::Retargeter(const Skeleton& source, const Skeleton& target, co
     const std::vector<int>& kids = target.children(t);
     if (kids.empty()) {
       r.mode = r.twist >= 0 ? Mode::leaf_twist : Mode::leaf_identity;
+      if (e->roll_rad != 0.f) throw Error(where, 0, "entry for '" + e->target + "': roll_rad on a joint without children");
     } else {
       r.child = kids.front();
       r.rest_dir = tgt_rest.positions_m[static_cast<std::size_t>(r.child)] - tgt_rest.positions_m[static_cast<std::size_t>(t)];
@@ -341,8 +365,10 @@ inline Retargeter::Retargeter(const Skeleton& source, const Skeleton& target, co
           throw Error(where, 0, "entry for '" + e->target + "': side line is parallel to the bone at rest");
         r.rest_side = glm::normalize(s);
         r.mode = Mode::aim_side;
+        if (e->roll_rad != 0.f) throw Error(where, 0, "entry for '" + e->target + "': roll_rad with side_left/side_right");
       } else if (r.twist >= 0) {
         r.mode = Mode::aim_twist;
+        r.roll = math::from_axis_angle(r.rest_dir, e->roll_rad);
       } else {
         throw Error(where, 0, "entry for '" + e->target + "': a joint with children needs twist_source or side_left/side_right");
       }
@@ -361,7 +387,7 @@ inline Retargeter::Retargeter(const Skeleton& source, const Skeleton& target, co
         if (!detail::usable_direction(d))
           throw Error(where, 0, "target joint '" + target.joint_name(t) + "': its source bone has zero length at rest");
         r.align = math::rotation_between(r.rest_dir, glm::normalize(d));
-        rest_global[tu] = r.align;
+        rest_global[tu] = r.align * r.roll;
         break;
       }
       case Mode::aim_side: {
@@ -419,7 +445,7 @@ inline void Retargeter::solve_globals(const GlobalPose& src, std::array<glm::qua
           break;
         }
         const glm::quat base = math::normalize_or_identity(twist);
-        global[tu] = math::normalize_or_identity(math::rotation_between(base * r.rest_dir, glm::normalize(d)) * base);
+        global[tu] = math::normalize_or_identity(math::rotation_between(base * r.rest_dir, glm::normalize(d)) * base * r.roll);
         break;
       }
       case Mode::aim_side: {
