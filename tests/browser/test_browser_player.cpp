@@ -101,8 +101,9 @@ const fs::path& out_dir() {
 }
 
 /// Runs headless Chromium on `url` with a fresh profile. `mode` is "--dump-dom" (the
-/// DOM goes to the returned string) or "--screenshot=FILE".
-std::string run_chromium(const std::string& url, const std::string& mode) {
+/// DOM goes to the returned string) or "--screenshot=FILE". `budget_ms`: the virtual
+/// time the page gets before the dump.
+std::string run_chromium(const std::string& url, const std::string& mode, int budget_ms = 3000) {
   static int run = 0;
   const fs::path profile = out_dir() / ("chromium-profile-" + std::to_string(run++));
   fs::remove_all(profile);
@@ -113,7 +114,7 @@ std::string run_chromium(const std::string& url, const std::string& mode) {
          " --headless --no-sandbox --disable-gpu --disable-background-networking --disable-component-update"
          " --disable-sync --no-first-run --hide-scrollbars --user-data-dir=" + shell_quote(profile.string()) +
          " --window-size=" + std::to_string(kWidth) + "," + std::to_string(kHeight) +
-         " --virtual-time-budget=3000 " + mode + " " + shell_quote(url) + " > " + shell_quote(dom.string()) + " 2> " +
+         " --virtual-time-budget=" + std::to_string(budget_ms) + " " + mode + " " + shell_quote(url) + " > " + shell_quote(dom.string()) + " 2> " +
          shell_quote(err.string());
   const int rc = std::system(cmd.c_str());
   fs::remove_all(profile);
@@ -163,7 +164,14 @@ struct PageState {
 };
 
 PageState load(const fs::path& page, const std::string& hash) {
-  const std::string dom = run_chromium(file_url(page, hash), "--dump-dom");
+  std::string dom = run_chromium(file_url(page, hash), "--dump-dom");
+  // On a loaded machine Chromium can dump the DOM before the page's script has run (the
+  // body has no data-ready at all; seen under a parallel sanitizer build). One retry with a
+  // longer budget; a page that never gets ready still fails the checks below.
+  if (tag_attributes(dom, "<body").count("data-ready") == 0) {
+    WARN("page not ready after 3 s of virtual time; retried with 15 s");
+    dom = run_chromium(file_url(page, hash), "--dump-dom", 15000);
+  }
   PageState s;
   s.ready = tag_attributes(dom, "<body")["data-ready"];
   s.status = tag_attributes(dom, "id=\"pg-status\"");
