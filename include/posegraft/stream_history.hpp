@@ -141,6 +141,20 @@ class StreamHistory {
   detail::aligned_vector<float> target_, weight_;
   std::vector<float> entry_cost_;  // nearest_k's scratch, per slot
   Mask required_;  // joints an entry must have trusted to serve the prepared query
+
+  /// The held entries are the size_ slots before next_ (cyclically), oldest first: the slot
+  /// of the one at position `pos` (0 = the oldest).
+  int slot_at(int pos) const noexcept {
+    const int s = next_ - size_ + pos;
+    return s < 0 ? s + capacity_ : s >= capacity_ ? s - capacity_ : s;
+  }
+  /// The prepared cost of the entry in slot `s`, with the kernel's early exit at `bound`;
+  /// infinity when the entry does not serve the prepared query (a required joint untrusted).
+  float entry_cost(int s, float bound) const noexcept {
+    const auto su = static_cast<std::size_t>(s);
+    if ((masks_[su] & required_) != required_) return std::numeric_limits<float>::infinity();
+    return detail::weighted_distance(rows_.data() + su * static_cast<std::size_t>(stride_), target_.data(), weight_.data(), stride_, bound);
+  }
 };
 
 // ---------------------------------------------------------------------------
@@ -179,19 +193,16 @@ inline void StreamHistory::push(const Pose& pose, long long frame, const Mask& t
 }
 
 inline void StreamHistory::distrust_since(long long frame, const Mask& joints) noexcept {
-  for (int i = 0, s = next_; i < size_; ++i) {
-    s = s == 0 ? capacity_ - 1 : s - 1;  // newest first
-    if (frames_[static_cast<std::size_t>(s)] < frame) break;
-    masks_[static_cast<std::size_t>(s)] &= ~joints;
+  for (int i = size_ - 1; i >= 0; --i) {  // newest first
+    const auto s = static_cast<std::size_t>(slot_at(i));
+    if (frames_[s] < frame) break;
+    masks_[s] &= ~joints;
   }
 }
 
 inline StreamHistory::Mask StreamHistory::ever_trusted() const noexcept {
   Mask any;
-  for (int i = 0, s = next_; i < size_; ++i) {  // the held slots, newest first
-    s = s == 0 ? capacity_ - 1 : s - 1;
-    any |= masks_[static_cast<std::size_t>(s)];
-  }
+  for (int i = 0; i < size_; ++i) any |= masks_[static_cast<std::size_t>(slot_at(i))];
   return any;
 }
 
@@ -216,12 +227,9 @@ inline void StreamHistory::prepare(const Pose& input, const std::array<bool, kMa
 inline int StreamHistory::nearest(float bound, float& cost_out) const noexcept {
   int best = -1;
   float best_cost = bound;
-  // The entries are the `size_` slots before next_ (cyclically), oldest first.
-  const int oldest = next_ - size_ >= 0 ? next_ - size_ : next_ - size_ + capacity_;
-  for (int i = 0, s = oldest; i < size_; ++i, s = s + 1 == capacity_ ? 0 : s + 1) {
-    if ((masks_[static_cast<std::size_t>(s)] & required_) != required_) continue;
-    const float* row = rows_.data() + static_cast<std::size_t>(s) * static_cast<std::size_t>(stride_);
-    const float c = detail::weighted_distance(row, target_.data(), weight_.data(), stride_, best_cost);
+  for (int i = 0; i < size_; ++i) {  // oldest first: ties go to the oldest
+    const int s = slot_at(i);
+    const float c = entry_cost(s, best_cost);
     if (c < best_cost) {
       best_cost = c;
       best = s;
@@ -234,26 +242,24 @@ inline int StreamHistory::nearest(float bound, float& cost_out) const noexcept {
 inline int StreamHistory::nearest_k(int k, long long separation, int* slots, float* costs) noexcept {
   k = std::min(std::max(k, 1), kMaxTopK);
   const float inf = std::numeric_limits<float>::infinity();
-  // Every slot's cost (infinity: empty, or not serving the query), then k rounds of
-  // "take the cheapest, rule out its neighbours in time".
-  for (int s = 0; s < capacity_; ++s) {
-    const auto su = static_cast<std::size_t>(s);
-    entry_cost_[su] = inf;
-    if (s >= size_ && size_ < capacity_) continue;  // never written (the ring fills from slot 0)
-    if ((masks_[su] & required_) != required_) continue;
-    const float* row = rows_.data() + su * static_cast<std::size_t>(stride_);
-    entry_cost_[su] = detail::weighted_distance(row, target_.data(), weight_.data(), stride_, inf);
+  // Every held entry's cost (infinity: not serving the query), then k rounds of "take the
+  // cheapest, rule out its neighbours in time". Only held slots are ever read.
+  for (int i = 0; i < size_; ++i) {
+    const int s = slot_at(i);
+    entry_cost_[static_cast<std::size_t>(s)] = entry_cost(s, inf);
   }
-  const int oldest = next_ - size_ >= 0 ? next_ - size_ : next_ - size_ + capacity_;
   int n = 0;
   while (n < k) {
-    int best = -1;
+    int best = -1, best_pos = -1;
     float best_cost = inf;
-    for (int i = 0, s = oldest; i < size_; ++i, s = s + 1 == capacity_ ? 0 : s + 1)  // ties: the oldest, as nearest()
+    for (int i = 0; i < size_; ++i) {  // ties: the oldest, as nearest()
+      const int s = slot_at(i);
       if (entry_cost_[static_cast<std::size_t>(s)] < best_cost) {
         best_cost = entry_cost_[static_cast<std::size_t>(s)];
         best = s;
+        best_pos = i;
       }
+    }
     if (best < 0) break;
     slots[n] = best;
     costs[n] = best_cost;
@@ -261,12 +267,11 @@ inline int StreamHistory::nearest_k(int k, long long separation, int* slots, flo
     // Frame indices increase along the ring, so the entries closer than `separation`
     // frames lie within separation - 1 positions of the one taken.
     const long long at = frames_[static_cast<std::size_t>(best)];
-    const int pos = best - oldest >= 0 ? best - oldest : best - oldest + capacity_;
     const long long reach = std::min<long long>(std::max<long long>(separation - 1, 0), size_);
-    const int lo = static_cast<int>(std::max<long long>(0, pos - reach));
-    const int hi = static_cast<int>(std::min<long long>(size_ - 1, pos + reach));
+    const int lo = static_cast<int>(std::max<long long>(0, best_pos - reach));
+    const int hi = static_cast<int>(std::min<long long>(size_ - 1, best_pos + reach));
     for (int i = lo; i <= hi; ++i) {
-      const int s = oldest + i < capacity_ ? oldest + i : oldest + i - capacity_;
+      const int s = slot_at(i);
       const long long d = frames_[static_cast<std::size_t>(s)] - at;
       if (s == best || (d < separation && -d < separation)) entry_cost_[static_cast<std::size_t>(s)] = inf;
     }
