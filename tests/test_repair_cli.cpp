@@ -97,6 +97,16 @@ double mean_error_mm(const Skeleton& s, const Motion& m, const Motion& truth, in
   return 1000.0 * sum / (last - first);
 }
 
+/// Joint `joint` of frames [first, first + count) bent 25-45 degrees backwards about its
+/// hinge axis (LimitTable::defaults_for), moving (a joint held still while the body moves
+/// would read frozen).
+void bend_backwards(Motion& m, int joint, int first, int count) {
+  const glm::vec3 hinge_axis = LimitTable::defaults_for(m.skeleton).limit(joint).reference;
+  for (int f = first; f < first + count; ++f)
+    m.frames[static_cast<std::size_t>(f)].local_rotations[static_cast<std::size_t>(joint)] =
+        math::from_axis_angle(hinge_axis, -(35.f + 10.f * std::sin(static_cast<float>(f - first) * 0.105f)) * math::kPi / 180.f);
+}
+
 /// mean_error_mm of the edited input and of the two repairs (default, with an option).
 struct ThreeErrors {
   double input, with_default, with_option;
@@ -243,10 +253,7 @@ TEST_CASE("posegraft-repair --no-knee-bend-test: a knee bent backwards is replac
   const Motion truth = in.motion;
   const int knee = s.index_of("lShin");
   REQUIRE(knee >= 0);
-  const glm::vec3 hinge_axis = LimitTable::defaults_for(s).limit(knee).reference;
-  for (int f = 200; f < 260; ++f)  // moving (a knee held still while the body walks would read frozen)
-    in.motion.frames[static_cast<std::size_t>(f)].local_rotations[static_cast<std::size_t>(knee)] =
-        math::from_axis_angle(hinge_axis, -(35.f + 10.f * std::sin(static_cast<float>(f - 200) * 0.105f)) * math::kPi / 180.f);
+  bend_backwards(in.motion, knee, 200, 60);
   // frames 230-259: past the onset, where only the bend can tell
   const auto [err_in, err_a, err_b] = three_errors_mm(s, in.motion, w.repair_with_and_without(in, "--no-knee-bend-test"), truth, 230, 260);
   INFO("mean joint error, mm: input " << err_in << ", default " << err_a << ", --no-knee-bend-test " << err_b);
@@ -267,10 +274,7 @@ TEST_CASE("posegraft-repair --no-elbow-bend-test: an elbow bent backwards is rep
   REQUIRE(elbow >= 0);
   const int first = static_cast<int>(std::ceil(2.05 / in.motion.frame_time_s)), count = static_cast<int>(0.4 / in.motion.frame_time_s);
   REQUIRE(in.motion.frame_count() >= first + count);
-  const glm::vec3 hinge_axis = LimitTable::defaults_for(s).limit(elbow).reference;
-  for (int f = first; f < first + count; ++f)
-    in.motion.frames[static_cast<std::size_t>(f)].local_rotations[static_cast<std::size_t>(elbow)] =
-        math::from_axis_angle(hinge_axis, -(35.f + 10.f * std::sin(static_cast<float>(f - first) * 0.105f)) * math::kPi / 180.f);
+  bend_backwards(in.motion, elbow, first, count);
   // the second half: past the onset, where only the bend can tell
   const auto [err_in, err_a, err_b] =
       three_errors_mm(s, in.motion, w.repair_with_and_without(in, "--no-elbow-bend-test"), truth, first + count / 2, first + count);
