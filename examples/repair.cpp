@@ -85,6 +85,10 @@ Options parse_options(int argc, char** argv) {
       if (i + 1 >= argc) throw UsageError{a + ": missing value"};
       return argv[++i];
     };
+    // --top-k, --search-top-k, --history-top-k: a count of blended or returned matches
+    auto top_k_value = [&]() {
+      return static_cast<int>(parse_integer(a, value(), 1, kMaxTopK, "an integer in 1.." + std::to_string(kMaxTopK)));
+    };
     if (a == "--database") o.database = value();
     else if (a == "--input") o.input = value();
     else if (a == "--states") o.states = value();
@@ -97,8 +101,8 @@ Options parse_options(int argc, char** argv) {
       if (o.input_format != "bvh" && o.input_format != "kinect2-csv")
         throw UsageError{"--input-format: expected 'bvh' or 'kinect2-csv', got '" + o.input_format + "'"};
     }
-    else if (a == "--top-k") o.top_k = static_cast<int>(parse_integer(a, value(), 1, kMaxTopK, "an integer in 1.." + std::to_string(kMaxTopK)));
-    else if (a == "--search-top-k") o.search_top_k = static_cast<int>(parse_integer(a, value(), 1, kMaxTopK, "an integer in 1.." + std::to_string(kMaxTopK)));
+    else if (a == "--top-k") o.top_k = top_k_value();
+    else if (a == "--search-top-k") o.search_top_k = top_k_value();
     else if (a == "--match-separation")
       o.match_separation_samples = static_cast<int>(parse_integer(a, value(), 0, 1e4, "an integer in 0..10000 (database samples)"));
     else if (a == "--alpha") o.alpha = static_cast<float>(parse_number(a, value()));
@@ -109,8 +113,7 @@ Options parse_options(int argc, char** argv) {
     else if (a == "--search-work-limit") o.search_work_limit = parse_integer(a, value(), 0, 1e15, "an integer >= 0 (0 = exact search)");
     else if (a == "--history-frames")
       o.history_frames = static_cast<int>(parse_integer(a, value(), 0, 1e7, "an integer in 0..10000000 (0 = the database alone)"));
-    else if (a == "--history-top-k")
-      o.history_top_k = static_cast<int>(parse_integer(a, value(), 1, kMaxTopK, "an integer in 1.." + std::to_string(kMaxTopK)));
+    else if (a == "--history-top-k") o.history_top_k = top_k_value();
     else if (a == "--history-separation")
       o.history_separation_frames = static_cast<int>(parse_integer(a, value(), 0, 1e7, "an integer in 0..10000000 (frames)"));
     else if (a == "--noisy-history-weight") {
