@@ -232,6 +232,13 @@ inline glm::quat from_rotation_vector(const glm::vec3& w) noexcept {
 
 inline float deg(float d) noexcept { return d * math::kPi / 180.f; }
 
+/// Signed bend (radians) of a hinge limit's bone direction in its hinge plane, + = flexion.
+/// A rotation about the hinge axis h by +b maps the bone axis a to a cos b + (h x a) sin b.
+inline float hinge_bend_rad(const JointLimit& l, const glm::quat& local) noexcept {
+  const glm::vec3 d = math::normalize_or_identity(local) * l.axis;
+  return std::atan2(glm::dot(d, glm::cross(l.reference, l.axis)), glm::dot(d, l.axis));
+}
+
 inline glm::vec3 pseudo_mirror(const glm::vec3& v) noexcept { return glm::vec3(v.x, -v.y, -v.z); }
 
 // Split a local rotation into (swing vector, twist angle) as this limit's kind reads it.
@@ -367,9 +374,7 @@ inline float LimitTable::violation_rad(int joint, const glm::quat& local) const 
 inline float LimitTable::hinge_bend_violation_rad(int joint, const glm::quat& local) const noexcept {
   const JointLimit& l = limits_[static_cast<std::size_t>(joint)];
   if (l.kind != LimitKind::hinge) return 0.f;
-  // A rotation about the hinge axis h by +b maps the bone axis a to a cos b + (h x a) sin b.
-  const glm::vec3 d = math::normalize_or_identity(local) * l.axis;
-  const float bend = std::atan2(glm::dot(d, glm::cross(l.reference, l.axis)), glm::dot(d, l.axis));
+  const float bend = detail_limits::hinge_bend_rad(l, local);
   if (bend > l.swing_u_pos) return bend - l.swing_u_pos;
   if (bend < -l.swing_u_neg) return -l.swing_u_neg - bend;
   return 0.f;
@@ -378,8 +383,7 @@ inline float LimitTable::hinge_bend_violation_rad(int joint, const glm::quat& lo
 inline float LimitTable::hinge_hyperextension_rad(int joint, const glm::quat& local) const noexcept {
   const JointLimit& l = limits_[static_cast<std::size_t>(joint)];
   if (l.kind != LimitKind::hinge) return 0.f;
-  const glm::vec3 d = math::normalize_or_identity(local) * l.axis;
-  const float bend = std::atan2(glm::dot(d, glm::cross(l.reference, l.axis)), glm::dot(d, l.axis));
+  const float bend = detail_limits::hinge_bend_rad(l, local);
   return bend < -l.swing_u_neg ? -l.swing_u_neg - bend : 0.f;
 }
 
