@@ -405,7 +405,13 @@ template <class L>
 struct has_hinge_hyperextension<L, std::void_t<decltype(std::declval<const L&>().hinge_hyperextension_rad(0, glm::quat()))>>
     : std::true_type {};
 template <class L>
-float hinge_bend_violation(const L& limits, int j, const glm::quat& q) noexcept;
+float hinge_bend_violation(const L& limits, int j, const glm::quat& q) noexcept {
+  if constexpr (has_hinge_bend<L>::value) {
+    return limits.hinge_bend_violation_rad(j, q);
+  } else {
+    return limits.violation_rad(j, q);
+  }
+}
 /// Limits::hinge_hyperextension_rad; a Limits type without it: hinge_bend_violation.
 template <class L>
 float hinge_hyperextension(const L& limits, int j, const glm::quat& q) noexcept {
@@ -413,14 +419,6 @@ float hinge_hyperextension(const L& limits, int j, const glm::quat& q) noexcept 
     return limits.hinge_hyperextension_rad(j, q);
   } else {
     return hinge_bend_violation(limits, j, q);
-  }
-}
-template <class L>
-float hinge_bend_violation(const L& limits, int j, const glm::quat& q) noexcept {
-  if constexpr (has_hinge_bend<L>::value) {
-    return limits.hinge_bend_violation_rad(j, q);
-  } else {
-    return limits.violation_rad(j, q);
   }
 }
 }  // namespace detail_confidence
