@@ -26,19 +26,33 @@ foreach(src IN LISTS POSEGRAFT_TEST_SOURCES)
   set_tests_properties(${short} PROPERTIES WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 endforeach()
 
+# A measurement tool beside the tests (tests/tools): the tests' protocol headers and data.
+function(posegraft_test_tool name source)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE posegraft::posegraft)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE
+    POSEGRAFT_SAMPLE_DATA_DIR="${POSEGRAFT_SAMPLE_DATA_DIR}" POSEGRAFT_SHARED_DATA_DIR="${POSEGRAFT_SHARED_DATA_DIR}")
+  target_compile_options(${name} PRIVATE ${POSEGRAFT_TEST_WARNINGS})
+endfunction()
+
 # The confidence stage's acceptance measurements at any operating point (not a test:
 # docs/confidence.md, "What 0.5 % on every file would cost"); its run on the sample clips is.
-add_executable(posegraft-confidence-sweep tools/confidence_sweep.cpp)
-target_link_libraries(posegraft-confidence-sweep PRIVATE posegraft::posegraft)
-target_include_directories(posegraft-confidence-sweep PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_compile_definitions(posegraft-confidence-sweep PRIVATE
-  POSEGRAFT_SAMPLE_DATA_DIR="${POSEGRAFT_SAMPLE_DATA_DIR}" POSEGRAFT_SHARED_DATA_DIR="${POSEGRAFT_SHARED_DATA_DIR}")
-target_compile_options(posegraft-confidence-sweep PRIVATE ${POSEGRAFT_TEST_WARNINGS})
+posegraft_test_tool(posegraft-confidence-sweep tools/confidence_sweep.cpp)
 add_test(NAME confidence_sweep_sample COMMAND posegraft-confidence-sweep --data ${POSEGRAFT_SAMPLE_DATA_DIR}/cmu jump_latch_max_s 0.3)
 set_tests_properties(confidence_sweep_sample PROPERTIES
   PASS_REGULAR_EXPRESSION "^clean [0-9.]+ %, [0-9]+ of 17 files above 0.5 %:.* \\| recall 0\\.9[0-9]+: dropout 1\\.000")
 add_test(NAME confidence_sweep_bad_setting COMMAND posegraft-confidence-sweep frozen_frames many)
 set_tests_properties(confidence_sweep_bad_setting PROPERTIES WILL_FAIL TRUE)
+
+# The pipeline test's pooled-faults figure for any seed base and number of draws (not a
+# test: docs/pipeline.md, "How well it repairs"); a one-draw run on the sample clips is.
+posegraft_test_tool(posegraft-pipeline-pool tools/pipeline_pool.cpp)
+add_test(NAME pipeline_pool_sample COMMAND posegraft-pipeline-pool --seed-base 1 --draws 1)
+set_tests_properties(pipeline_pool_sample PROPERTIES
+  PASS_REGULAR_EXPRESSION "^seed base 1, 1 draws per clip: faulty frames [1-9][0-9]*, raw [0-9.]+ mm, repaired [0-9.]+ mm \\([0-9.]+ % of raw\\); clean frames [0-9]+, changed [0-9.]+ mm")
+add_test(NAME pipeline_pool_bad_option COMMAND posegraft-pipeline-pool --draws none)
+set_tests_properties(pipeline_pool_bad_option PROPERTIES WILL_FAIL TRUE)
 
 # Tests of the command-line tools need the tools built (examples/).
 if(TARGET posegraft-test-repair_cli)

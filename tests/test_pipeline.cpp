@@ -10,6 +10,7 @@
 #include <posegraft/eval/metrics.hpp>
 #include <posegraft/pipeline.hpp>
 
+#include "pipeline_pool.hpp"
 #include "test_support.hpp"
 
 #include <catch2/catch.hpp>
@@ -24,35 +25,11 @@ using namespace posegraft;
 
 namespace {
 
-struct HeldOut {
-  Motion truth;               // 30 fps, frame 0 dropped
-  PoseDatabase database;      // every other sample clip
-  LimitTable limits;          // literature table widened by what the database's motions do
-};
+using pipeline_pool::HeldOut;
 
 HeldOut make_held_out(const std::string& clip) {
-  namespace fs = std::filesystem;
-  const fs::path dir = fs::path(POSEGRAFT_SAMPLE_DATA_DIR) / "cmu";
-  std::vector<Motion> motions;
-  HeldOut h;
-  for (const std::string& f : test_support::sorted_files(dir.string(), ".bvh")) {
-    io::BvhFile b = io::read_bvh(f);
-    if (fs::path(f).stem() == clip) {
-      Motion m = b.motion;
-      m.frames.erase(m.frames.begin(), m.frames.begin() + kCmuConversionFrames);
-      h.truth = resample(m, 30.0);
-    } else {
-      motions.push_back(std::move(b.motion));
-    }
-  }
+  HeldOut h = pipeline_pool::make_held_out(std::string(POSEGRAFT_SAMPLE_DATA_DIR) + "/cmu", clip);
   REQUIRE(!h.truth.frames.empty());
-  DatabaseOptions options;
-  options.frame_rate_hz = 30.0;
-  h.database = PoseDatabase::build(motions.front().skeleton, motions, options);
-  LearnOptions learn;
-  learn.widen_only = true;
-  learn.skip_leading_frames = kCmuConversionFrames;
-  h.limits = LimitTable::learn(h.database.skeleton(), motions, LimitTable::defaults_for(h.database.skeleton()), learn);
   return h;
 }
 
@@ -92,45 +69,12 @@ TEST_CASE("Injected faults are repaired to at most 40% of the raw error", "[pipe
   // is too small a sample: the figure depends on which fault types the draw happens to
   // hold (docs/pipeline.md: 33-79 % for single draws, while pools of 16 give 41-43 %).
   constexpr int kSeeds = 8;
-  double raw_sum = 0.0, ours_sum = 0.0, clean_sum = 0.0;
-  long long faulty_frames = 0, clean_frames = 0;
-  std::uint64_t clip_index = 0;
-  for (const std::string& path : test_support::sorted_files(std::string(POSEGRAFT_SAMPLE_DATA_DIR) + "/cmu", ".bvh")) {
-    const std::string clip = std::filesystem::path(path).stem().string();
-    INFO(clip);
-    HeldOut h = make_held_out(clip);
-    const Skeleton& s = h.truth.skeleton;
-    double clip_raw = 0.0, clip_ours = 0.0;
-    for (int k = 0; k < kSeeds; ++k) {
-      eval::FaultConfig faults;
-      faults.events_per_second = 1.5;  // short clips: make sure most clips have faults
-      const eval::FaultedSequence input = eval::inject_faults(h.truth, faults, 20261213 + 1000 * static_cast<std::uint64_t>(k) + clip_index);
-      Pipeline<> pipeline(h.database, h.limits);
-      for (std::size_t fu = 0; fu < input.frames.size(); ++fu) {
-        const Pose& truth = h.truth.frames[static_cast<std::size_t>(input.truth_frame[fu])];
-        const PipelineOutput& out = pipeline.process(input.frames[fu]);
-        bool faulty = false;
-        for (int j = 0; j < s.joint_count(); ++j) faulty = faulty || input.corrupted[fu][static_cast<std::size_t>(j)];
-        const double ours = eval::mean_joint_position_error_m(s, out.pose, truth);
-        if (faulty) {
-          const double raw = eval::mean_joint_position_error_m(s, input.frames[fu].pose, truth);
-          raw_sum += raw;
-          ours_sum += ours;
-          clip_raw += raw;
-          clip_ours += ours;
-          ++faulty_frames;
-        } else {
-          clean_sum += ours;
-          ++clean_frames;
-        }
-      }
-    }
-    ++clip_index;
-    WARN(clip << ": faulty frames raw " << 1000 * clip_raw << " mm-frames, repaired " << 1000 * clip_ours);
-  }
+  const pipeline_pool::Pool pool = pipeline_pool::run_pool(std::string(POSEGRAFT_SAMPLE_DATA_DIR) + "/cmu", 20261213, kSeeds);
+  for (const pipeline_pool::Sums& c : pool.clips)
+    WARN(c.clip << ": faulty frames raw " << 1000 * c.raw << " mm-frames, repaired " << 1000 * c.repaired);
+  const long long faulty_frames = pool.all.faulty_frames, clean_frames = pool.all.clean_frames;
   REQUIRE(faulty_frames > 0);
-  const double raw_mm = 1000.0 * raw_sum / faulty_frames, ours_mm = 1000.0 * ours_sum / faulty_frames;
-  const double clean_mm = clean_frames ? 1000.0 * clean_sum / clean_frames : 0.0;
+  const double raw_mm = pool.all.raw_mm(), ours_mm = pool.all.repaired_mm(), clean_mm = pool.all.clean_mm();
   WARN("faulty frames: " << faulty_frames << ", raw " << raw_mm << " mm, repaired " << ours_mm
                          << " mm (" << 100.0 * ours_mm / raw_mm << "%); clean frames: " << clean_frames << ", changed "
                          << clean_mm << " mm");

@@ -1,0 +1,119 @@
+// The pipeline's held-out protocol (tests/test_pipeline.cpp), shared by the tests and by
+// posegraft-pipeline-pool (tests/tools/pipeline_pool.cpp, docs/pipeline.md).
+//
+// Held out: the database is the sample clips minus the clip under test (CMU skeleton,
+// 30 fps, mirrored); the input is that clip resampled to 30 fps with the conversion's
+// leading frames dropped. The pool: every clip held out in turn, `draws` fault
+// sequences each (seed_base + 1000 k + the clip's index, k < draws, 1.5 onsets per second),
+// the faulty frames pooled. Error = mean joint position error (FK) over the joints with data.
+#pragma once
+
+#include <posegraft/eval/fault_injector.hpp>
+#include <posegraft/eval/metrics.hpp>
+#include <posegraft/pipeline.hpp>
+#include <posegraft/posegraft.hpp>
+
+#include "test_support.hpp"
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace pipeline_pool {
+
+struct HeldOut {
+  posegraft::Motion truth;              // 30 fps, the conversion's frames dropped
+  posegraft::PoseDatabase database;     // every other clip of the directory
+  posegraft::LimitTable limits;         // literature table widened by what the database's motions do
+};
+
+/// `clip` (a file stem) of the *.bvh files of `dir` held out. Throws posegraft::Error when
+/// `dir` has no such clip.
+inline HeldOut make_held_out(const std::string& dir, const std::string& clip) {
+  using namespace posegraft;
+  std::vector<Motion> motions;
+  HeldOut h;
+  for (const std::string& f : test_support::sorted_files(dir, ".bvh")) {
+    io::BvhFile b = io::read_bvh(f);
+    if (std::filesystem::path(f).stem() == clip) {
+      Motion m = b.motion;
+      m.frames.erase(m.frames.begin(), m.frames.begin() + kCmuConversionFrames);
+      h.truth = resample(m, 30.0);
+    } else {
+      motions.push_back(std::move(b.motion));
+    }
+  }
+  if (h.truth.frames.empty() || motions.empty())
+    throw Error(dir, 0, "held-out protocol: no clip '" + clip + "' with motion, or no other clip for the database");
+  DatabaseOptions options;
+  options.frame_rate_hz = 30.0;
+  h.database = PoseDatabase::build(motions.front().skeleton, motions, options);
+  LearnOptions learn;
+  learn.widen_only = true;
+  learn.skip_leading_frames = kCmuConversionFrames;
+  h.limits = LimitTable::learn(h.database.skeleton(), motions, LimitTable::defaults_for(h.database.skeleton()), learn);
+  return h;
+}
+
+/// Sums over the faulty frames (raw input and repaired) and the clean frames of one clip or
+/// of the whole pool, in metres x frames.
+struct Sums {
+  std::string clip;
+  long long faulty_frames = 0, clean_frames = 0;
+  double raw = 0.0, repaired = 0.0, clean = 0.0;
+  double raw_mm() const { return faulty_frames ? 1000.0 * raw / faulty_frames : 0.0; }
+  double repaired_mm() const { return faulty_frames ? 1000.0 * repaired / faulty_frames : 0.0; }
+  double clean_mm() const { return clean_frames ? 1000.0 * clean / clean_frames : 0.0; }
+};
+
+struct Pool {
+  Sums all;
+  std::vector<Sums> clips;  // in file order
+};
+
+/// The pool over every clip of `dir` (see the top of this file), each pipeline with `config`.
+inline Pool run_pool(const std::string& dir, std::uint64_t seed_base, int draws,
+                     const posegraft::PipelineConfig& config = posegraft::PipelineConfig{}) {
+  using namespace posegraft;
+  Pool pool;
+  std::uint64_t clip_index = 0;
+  for (const std::string& path : test_support::sorted_files(dir, ".bvh")) {
+    Sums c;
+    c.clip = std::filesystem::path(path).stem().string();
+    const HeldOut h = make_held_out(dir, c.clip);
+    const Skeleton& s = h.truth.skeleton;
+    for (int k = 0; k < draws; ++k) {
+      eval::FaultConfig faults;
+      faults.events_per_second = 1.5;  // short clips: make sure most clips have faults
+      const eval::FaultedSequence input = eval::inject_faults(h.truth, faults, seed_base + 1000 * static_cast<std::uint64_t>(k) + clip_index);
+      Pipeline<> pipeline(h.database, h.limits, config);
+      for (std::size_t fu = 0; fu < input.frames.size(); ++fu) {
+        const Pose& truth = h.truth.frames[static_cast<std::size_t>(input.truth_frame[fu])];
+        const PipelineOutput& out = pipeline.process(input.frames[fu]);
+        bool faulty = false;
+        for (int j = 0; j < s.joint_count(); ++j) faulty = faulty || input.corrupted[fu][static_cast<std::size_t>(j)];
+        const double ours = eval::mean_joint_position_error_m(s, out.pose, truth);
+        if (faulty) {
+          c.raw += eval::mean_joint_position_error_m(s, input.frames[fu].pose, truth);
+          c.repaired += ours;
+          ++c.faulty_frames;
+        } else {
+          c.clean += ours;
+          ++c.clean_frames;
+        }
+      }
+    }
+    ++clip_index;
+    pool.all.raw += c.raw;
+    pool.all.repaired += c.repaired;
+    pool.all.clean += c.clean;
+    pool.all.faulty_frames += c.faulty_frames;
+    pool.all.clean_frames += c.clean_frames;
+    pool.clips.push_back(std::move(c));
+  }
+  return pool;
+}
+
+}  // namespace pipeline_pool

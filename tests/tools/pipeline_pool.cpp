@@ -1,0 +1,69 @@
+// posegraft-pipeline-pool: the pooled-faults figure of tests/test_pipeline.cpp ("Injected
+// faults are repaired to at most 40% of the raw error") for any seed base and number of
+// draws, with exactly the test's protocol (tests/pipeline_pool.hpp; docs/pipeline.md, "How
+// well it repairs").
+//
+//   posegraft-pipeline-pool [--data DIR] [--seed-base N] [--draws K] [--per-clip]
+//
+// Defaults: the project's sample clips, seed base 20261213, 8 draws (the test's pool).
+// Prints one line (and with --per-clip one line per held-out clip first).
+#include "pipeline_pool.hpp"
+
+#include <cerrno>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+namespace {
+
+[[noreturn]] void usage(const std::string& problem) {
+  std::fprintf(stderr,
+               "posegraft-pipeline-pool: %s\nusage: posegraft-pipeline-pool [--data DIR] [--seed-base N] [--draws K] [--per-clip]\n",
+               problem.c_str());
+  std::exit(2);
+}
+
+unsigned long long integer(const std::string& name, const char* text, unsigned long long lo, unsigned long long hi) {
+  char* end = nullptr;
+  errno = 0;
+  const unsigned long long v = std::strtoull(text, &end, 10);
+  if (end == text || *end != '\0' || errno != 0 || text[0] == '-' || v < lo || v > hi)
+    usage(name + " needs an integer in " + std::to_string(lo) + ".." + std::to_string(hi) + ", got '" + text + "'");
+  return v;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) try {
+  std::string dir = std::string(POSEGRAFT_SAMPLE_DATA_DIR) + "/cmu";
+  unsigned long long seed_base = 20261213;
+  int draws = 8;
+  bool per_clip = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--per-clip") {
+      per_clip = true;
+      continue;
+    }
+    if (i + 1 >= argc) usage(a == "--data" || a == "--seed-base" || a == "--draws" ? a + ": missing value" : "unknown option '" + a + "'");
+    if (a == "--data") dir = argv[++i];
+    else if (a == "--seed-base") seed_base = integer(a, argv[++i], 0, 1ull << 62);
+    else if (a == "--draws") draws = static_cast<int>(integer(a, argv[++i], 1, 1000));
+    else usage("unknown option '" + a + "'");
+  }
+  if (test_support::sorted_files(dir, ".bvh").size() < 2) usage("--data " + dir + ": needs at least two *.bvh files");
+  const pipeline_pool::Pool pool = pipeline_pool::run_pool(dir, seed_base, draws);
+  if (per_clip)
+    for (const pipeline_pool::Sums& c : pool.clips)
+      std::printf("%s: faulty frames %lld, raw %.2f mm, repaired %.2f mm; clean frames %lld, changed %.2f mm\n", c.clip.c_str(),
+                  c.faulty_frames, c.raw_mm(), c.repaired_mm(), c.clean_frames, c.clean_mm());
+  const pipeline_pool::Sums& s = pool.all;
+  if (s.faulty_frames == 0) usage("no faulty frames in the pool");
+  std::printf("seed base %llu, %d draws per clip: faulty frames %lld, raw %.3f mm, repaired %.3f mm (%.2f %% of raw); clean frames %lld, changed %.3f mm\n",
+              seed_base, draws, s.faulty_frames, s.raw_mm(), s.repaired_mm(), 100.0 * s.repaired_mm() / s.raw_mm(), s.clean_frames,
+              s.clean_mm());
+  return 0;
+} catch (const std::exception& e) {
+  std::fprintf(stderr, "posegraft-pipeline-pool: %s\n", e.what());
+  return 1;
+}
