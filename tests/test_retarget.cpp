@@ -273,7 +273,7 @@ TEST_CASE("Retargeted elbows bend in the target layout's hinge plane, as the pos
       std::sort(psi.begin(), psi.end());
       std::sort(upper_arm.begin(), upper_arm.end());
       const float median = psi[psi.size() / 2], upper_median = upper_arm[upper_arm.size() / 2];
-      INFO(k.name() << (rolled ? "" : ", without the roll") << ": bend direction median " << median << " deg, upper arm against the adapter median "
+      WARN(k.name() << (rolled ? "" : ", without the roll") << ": bend direction median " << median << " deg, upper arm against the adapter median "
                     << upper_median << " deg (" << psi.size() << " joint-frames)");
       if (rolled) {  // 65 shared clips: median within 1 degree; these four: 2.7-3.2 degrees
         CHECK(std::abs(median) < 5.f);
