@@ -15,9 +15,11 @@
 
 #include <OpenNI.h>
 
+#include <chrono>
 #include <cstdint>
 #include <limits>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace openni2_example {
@@ -204,7 +206,18 @@ class Session {
   openni::Device& device() { return device_; }
 
   void close() {
-    if (depth_started_) depth_.stop();
+    if (depth_started_) {
+      depth_.stop();
+      // libOniFile (OpenNI 2.2, PlayerDevice) races here: its playback thread walks the
+      // device's stream list without a lock on every pass of its main loop, and
+      // destroyStream unlinks and frees the stream without one, so a destroy that lands
+      // mid-walk crashes the playback thread (the example on the sample recording, both
+      // cores loaded: 13 of 300 runs; at the end of a recording without repeat the thread
+      // spins on that walk). Once no stream is started the thread sleeps 10 ms between
+      // walks; waiting a few of its passes first makes the destroy land while it sleeps
+      // (0 of 600 runs). Live devices have no playback thread.
+      if (device_.isFile()) std::this_thread::sleep_for(std::chrono::milliseconds(30));
+    }
     depth_started_ = false;
     if (depth_.isValid()) depth_.destroy();
     if (device_.isValid()) device_.close();
