@@ -15,7 +15,9 @@
 // figures). --work-limit W sets PipelineConfig::search_work_limit (0 = exact, the
 // default); the frames whose search it cut are counted. Also printed: the mean joint
 // position error against the truth on frames with a corrupted joint, input and output
-// (first replay). Baseline in the same run: JointConfidence::evaluate alone on the same
+// (first replay), and the search's work per searching frame of the first replay (box
+// bounds + row distances + row bounds, Pipeline::set_search_stats: work_median,
+// work_p99; machine-independent, unlike the times). Baseline in the same run: JointConfidence::evaluate alone on the same
 // frames. Prints median / p99 / max in microseconds and the ratio to the baseline.
 #include <posegraft/posegraft.hpp>
 
@@ -96,7 +98,8 @@ int main(int argc, char** argv) try {
   Pipeline<> pipeline(database, limits, config);
   JointConfidence<> confidence(layout, limits);
   ConfidenceLabels labels;
-  std::vector<double> ours, base;
+  std::vector<double> ours, base, work;
+  SearchStats stats;  // the search's work per frame (boxes + rows + row bounds), first replay
   long long searched = 0, cut = 0;  // frames with a search, and those the work limit cut
   // Repair quality on the first replay (the replays are identical): mean joint position
   // error against the truth on the frames with a corrupted joint (eval::mean_joint_position_error_m).
@@ -105,12 +108,16 @@ int main(int argc, char** argv) try {
   using Clock = std::chrono::steady_clock;
   for (int r = 0; r < repeat; ++r) {
     pipeline.reset();
+    pipeline.set_search_stats(r == 0 ? &stats : nullptr);
     confidence.reset();
     for (std::size_t fi = 0; fi < input.frames.size(); ++fi) {
       const Frame& f = input.frames[fi];
+      const SearchStats before = stats;
       const auto t0 = Clock::now();
       const PipelineOutput& out = pipeline.process(f);
       const auto t1 = Clock::now();
+      if (r == 0 && out.match_count > 0)
+        work.push_back(static_cast<double>(stats.boxes - before.boxes + stats.rows - before.rows + stats.row_bounds - before.row_bounds));
       confidence.evaluate(f, labels);
       const auto t2 = Clock::now();
       if (out.pose.joint_count != layout.joint_count()) return 3;
@@ -137,9 +144,10 @@ int main(int argc, char** argv) try {
   std::printf("; input %s, %zu frames x %d replays, top_k %d, work limit %lld\n", fs::path(files[input_index]).filename().string().c_str(),
               input.frames.size(), repeat, pipeline.config().top_k, pipeline.config().search_work_limit);
   std::printf("{\"method\":\"pipeline\",\"poses\":%d,\"median_us\":%.2f,\"p99_us\":%.2f,\"max_us\":%.2f,\"searched_frames\":%lld,\"cut_frames\":%lld,"
-              "\"faulty_frames\":%lld,\"raw_faulty_mm\":%.2f,\"faulty_mm\":%.2f}\n",
+              "\"faulty_frames\":%lld,\"raw_faulty_mm\":%.2f,\"faulty_mm\":%.2f,\"work_median\":%.0f,\"work_p99\":%.0f}\n",
               database.sample_count(), m, p99, mx, searched, cut, faulty, faulty ? 1000.0 * raw_sum / faulty : 0.0,
-              faulty ? 1000.0 * ours_sum / faulty : 0.0);
+              faulty ? 1000.0 * ours_sum / faulty : 0.0,
+              work.empty() ? 0.0 : percentile(work, 0.5), work.empty() ? 0.0 : percentile(work, 0.99));
   std::printf("{\"method\":\"confidence_only\",\"poses\":%d,\"median_us\":%.2f,\"p99_us\":%.2f}\n", database.sample_count(),
               bm, bp99);
   std::printf("pipeline / confidence stage alone: %.1fx (median), %.1fx (p99)\n", m / bm, p99 / bp99);

@@ -332,11 +332,18 @@ TEST_CASE("Folded and frozen limbs take the stream's own earlier poses when they
   }
 }
 
-TEST_CASE("PipelineConfig::search_work_limit cuts the search and the output says so", "[pipeline]") {
-  HeldOut h = make_held_out("13_30");
+namespace {
+// 13_30 held out with dense faults (1.5 events per second, seed 7): the work-limit tests' input.
+eval::FaultedSequence dense_faults(const HeldOut& h) {
   eval::FaultConfig faults;
   faults.events_per_second = 1.5;
-  const eval::FaultedSequence input = eval::inject_faults(h.truth, faults, 7);
+  return eval::inject_faults(h.truth, faults, 7);
+}
+}  // namespace
+
+TEST_CASE("PipelineConfig::search_work_limit cuts the search and the output says so", "[pipeline]") {
+  HeldOut h = make_held_out("13_30");
+  const eval::FaultedSequence input = dense_faults(h);
   PipelineConfig limited;
   limited.search_work_limit = 1;
   Pipeline<> exact(h.database, h.limits), cut(h.database, h.limits, limited);
@@ -355,4 +362,40 @@ TEST_CASE("PipelineConfig::search_work_limit cuts the search and the output says
   }
   REQUIRE(searched > 0);
   CHECK(reported_cut == searched);  // one unit of work never proves an answer on this database
+}
+
+TEST_CASE("Pipeline::set_search_stats counts the search's work on searching frames only", "[pipeline]") {
+  HeldOut h = make_held_out("13_30");
+  const eval::FaultedSequence input = dense_faults(h);
+  PipelineConfig limited;
+  limited.search_work_limit = 500;
+  Pipeline<> exact(h.database, h.limits), cut(h.database, h.limits, limited);
+  SearchStats exact_stats, cut_stats;
+  exact.set_search_stats(&exact_stats);
+  cut.set_search_stats(&cut_stats);
+  int searched = 0;
+  for (const Frame& f : input.frames) {
+    const SearchStats before = exact_stats;
+    const PipelineOutput& e = exact.process(f);
+    const long long work = exact_stats.boxes - before.boxes + exact_stats.rows - before.rows;
+    if (e.match_count == 0) {
+      CHECK(work == 0);  // no search this frame
+    } else {
+      ++searched;
+      CHECK(exact_stats.rows > before.rows);  // at least the answer's row distance
+      CHECK(work < h.database.sample_count());  // the box tree prunes (brute force would compute every row)
+    }
+    cut.process(f);
+  }
+  REQUIRE(searched > 0);
+  // the limit bounds the work per search (plus the last node it was entered in), so the
+  // limited pipeline does less in total
+  CHECK(cut_stats.boxes + cut_stats.rows < exact_stats.boxes + exact_stats.rows);
+  // detached: no further counting
+  exact.set_search_stats(nullptr);
+  const SearchStats frozen = exact_stats;
+  exact.reset();
+  for (const Frame& f : input.frames) exact.process(f);
+  CHECK(exact_stats.boxes == frozen.boxes);
+  CHECK(exact_stats.rows == frozen.rows);
 }

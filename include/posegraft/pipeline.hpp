@@ -230,6 +230,9 @@ class Pipeline {
   const Confidence& confidence() const noexcept { return confidence_; }
   const Database& database() const noexcept { return *database_; }
   const Solver& solver() const noexcept { return solver_; }
+  /// Work counters of every following Eq. 1 search are added to *stats (nullptr: off;
+  /// ReplacementSolver::set_stats; for measurements, e.g. posegraft-bench-pipeline).
+  void set_search_stats(SearchStats* stats) noexcept { solver_.set_stats(stats); }
 
  private:
   // config with PipelineConfig::knee_bend_test and elbow_bend_test applied to its
