@@ -53,6 +53,8 @@ set_tests_properties(pipeline_pool_sample PROPERTIES
   PASS_REGULAR_EXPRESSION "^seed base 1, 1 draws per clip: faulty frames [1-9][0-9]*, raw [0-9.]+ mm, repaired [0-9.]+ mm \\([0-9.]+ % of raw\\); clean frames [0-9]+, changed [0-9.]+ mm")
 add_test(NAME pipeline_pool_bad_option COMMAND posegraft-pipeline-pool --draws none)
 set_tests_properties(pipeline_pool_bad_option PROPERTIES WILL_FAIL TRUE)
+add_test(NAME pipeline_pool_bad_work_limit COMMAND posegraft-pipeline-pool --search-work-limit -5)
+set_tests_properties(pipeline_pool_bad_work_limit PROPERTIES WILL_FAIL TRUE)
 
 # Tests of the command-line tools need the tools built (examples/).
 if(TARGET posegraft-test-repair_cli)

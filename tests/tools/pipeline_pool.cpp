@@ -3,9 +3,10 @@
 // draws, with exactly the test's protocol (tests/pipeline_pool.hpp; docs/pipeline.md, "How
 // well it repairs").
 //
-//   posegraft-pipeline-pool [--data DIR] [--seed-base N] [--draws K] [--per-clip]
+//   posegraft-pipeline-pool [--data DIR] [--seed-base N] [--draws K] [--search-work-limit W] [--per-clip]
 //
-// Defaults: the project's sample clips, seed base 20261213, 8 draws (the test's pool).
+// Defaults: the project's sample clips, seed base 20261213, 8 draws (the test's pool), the
+// default PipelineConfig (--search-work-limit sets PipelineConfig::search_work_limit).
 // Prints one line (and with --per-clip one line per held-out clip first).
 #include "pipeline_pool.hpp"
 
@@ -18,7 +19,7 @@ namespace {
 
 [[noreturn]] void usage(const std::string& problem) {
   std::fprintf(stderr,
-               "posegraft-pipeline-pool: %s\nusage: posegraft-pipeline-pool [--data DIR] [--seed-base N] [--draws K] [--per-clip]\n",
+               "posegraft-pipeline-pool: %s\nusage: posegraft-pipeline-pool [--data DIR] [--seed-base N] [--draws K] [--search-work-limit W] [--per-clip]\n",
                problem.c_str());
   std::exit(2);
 }
@@ -39,26 +40,29 @@ int main(int argc, char** argv) try {
   unsigned long long seed_base = 20261213;
   int draws = 8;
   bool per_clip = false;
+  posegraft::PipelineConfig config;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--per-clip") {
       per_clip = true;
       continue;
     }
-    if (i + 1 >= argc) usage(a == "--data" || a == "--seed-base" || a == "--draws" ? a + ": missing value" : "unknown option '" + a + "'");
+    if (i + 1 >= argc) usage(a == "--data" || a == "--seed-base" || a == "--draws" || a == "--search-work-limit" ? a + ": missing value" : "unknown option '" + a + "'");
     if (a == "--data") dir = argv[++i];
     else if (a == "--seed-base") seed_base = integer(a, argv[++i], 0, 1ull << 62);
     else if (a == "--draws") draws = static_cast<int>(integer(a, argv[++i], 1, 1000));
+    else if (a == "--search-work-limit") config.search_work_limit = static_cast<long long>(integer(a, argv[++i], 0, 1ull << 62));
     else usage("unknown option '" + a + "'");
   }
   if (test_support::sorted_files(dir, ".bvh").size() < 2) usage("--data " + dir + ": needs at least two *.bvh files");
-  const pipeline_pool::Pool pool = pipeline_pool::run_pool(dir, seed_base, draws);
+  const pipeline_pool::Pool pool = pipeline_pool::run_pool(dir, seed_base, draws, config);
   if (per_clip)
     for (const pipeline_pool::Sums& c : pool.clips)
       std::printf("%s: faulty frames %lld, raw %.2f mm, repaired %.2f mm; clean frames %lld, changed %.2f mm\n", c.clip.c_str(),
                   c.faulty_frames, c.raw_mm(), c.repaired_mm(), c.clean_frames, c.clean_mm());
   const pipeline_pool::Sums& s = pool.all;
   if (s.faulty_frames == 0) usage("no faulty frames in the pool");
+  if (config.search_work_limit > 0) std::printf("search work limit %lld: ", config.search_work_limit);
   std::printf("seed base %llu, %d draws per clip: faulty frames %lld, raw %.3f mm, repaired %.3f mm (%.2f %% of raw); clean frames %lld, changed %.3f mm\n",
               seed_base, draws, s.faulty_frames, s.raw_mm(), s.repaired_mm(), 100.0 * s.repaired_mm() / s.raw_mm(), s.clean_frames,
               s.clean_mm());
