@@ -77,7 +77,7 @@ struct Options {
   bool quiet = false;
   std::vector<std::string> subjects;
   std::string trace_clip;  // per-frame trace of posegraft on this clip (DIR/trace_CLIP.tsv)
-  long long search_work_limit = 0;  // PipelineConfig::search_work_limit of every posegraft variant
+  long long search_work_limit = PipelineConfig{}.search_work_limit;  // of every posegraft variant (0 = exact)
   double max_clip_s = 0.0;      // 0 = whole clips
   int max_clips_per_subject = 0;  // 0 = all
   std::uint64_t seed = 20261213;
@@ -1256,6 +1256,10 @@ Report write_report(const Options& o, const Context& cx, const Results& r, const
   md << "Thresholds: range-of-motion violation > " << Numbers::fmt(o.rom_threshold_rad * kRadToDeg, 1)
      << " deg (LimitTable::violation_rad, defaults_for), self-penetration > " << Numbers::fmt(o.penetration_threshold_m * 100, 1)
      << " cm (CapsuleBody::evaluate, deepest pair).\n\n";
+  md << "Eq. 1 search of every posegraft variant: "
+     << (o.search_work_limit > 0 ? "work limit " + std::to_string(o.search_work_limit) + " per frame (PipelineConfig::search_work_limit)"
+                                 : std::string("exact (--search-work-limit 0)"))
+     << ".\n\n";
   md << "Baselines: Holt filter " << Numbers::fmt(o.holt.smoothing, 2) << "/" << Numbers::fmt(o.holt.correction, 2) << "/"
      << Numbers::fmt(o.holt.prediction, 2) << "/" << Numbers::fmt(o.holt.jitter_radius_m, 3) << " m/"
      << Numbers::fmt(o.holt.max_deviation_radius_m, 3) << " m (smoothing/correction/prediction/jitter radius/max deviation); "

@@ -47,7 +47,7 @@ struct Options {
   float crossfade_s = IntegratorConfig{}.crossfade_s;
   float fade_in_s = IntegratorConfig{}.fade_in_s;
   float noisy_smoothing_s = PipelineConfig{}.noisy_smoothing_s;
-  long long search_work_limit = 0;  // PipelineConfig::search_work_limit (0 = exact)
+  long long search_work_limit = PipelineConfig{}.search_work_limit;  // 0 = exact
   int history_frames = PipelineConfig{}.history_frames;
   int history_top_k = PipelineConfig{}.history_top_k;
   int history_separation_frames = PipelineConfig{}.history_separation_frames;

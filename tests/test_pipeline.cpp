@@ -344,13 +344,14 @@ eval::FaultedSequence dense_faults(const HeldOut& h) {
 TEST_CASE("PipelineConfig::search_work_limit cuts the search and the output says so", "[pipeline]") {
   HeldOut h = make_held_out("13_30");
   const eval::FaultedSequence input = dense_faults(h);
-  PipelineConfig limited;
+  PipelineConfig exhaustive, limited;
+  exhaustive.search_work_limit = 0;
   limited.search_work_limit = 1;
-  Pipeline<> exact(h.database, h.limits), cut(h.database, h.limits, limited);
+  Pipeline<> exact(h.database, h.limits, exhaustive), cut(h.database, h.limits, limited);
   int searched = 0, reported_cut = 0;
   for (const Frame& f : input.frames) {
     const PipelineOutput& e = exact.process(f);
-    CHECK(e.search_complete);  // the default is the exact argmin on every frame
+    CHECK(e.search_complete);  // 0: the exact argmin on every frame
     const PipelineOutput& c = cut.process(f);
     if (c.match_count == 0) {
       CHECK(c.search_complete);  // no search, nothing cut
@@ -364,33 +365,50 @@ TEST_CASE("PipelineConfig::search_work_limit cuts the search and the output says
   CHECK(reported_cut == searched);  // one unit of work never proves an answer on this database
 }
 
-TEST_CASE("Pipeline::set_search_stats counts the search's work on searching frames only", "[pipeline]") {
+TEST_CASE("Pipeline::set_search_stats counts the search's work; the default bounds it per frame", "[pipeline]") {
   HeldOut h = make_held_out("13_30");
   const eval::FaultedSequence input = dense_faults(h);
-  PipelineConfig limited;
-  limited.search_work_limit = 500;
-  Pipeline<> exact(h.database, h.limits), cut(h.database, h.limits, limited);
-  SearchStats exact_stats, cut_stats;
+  PipelineConfig exhaustive;
+  exhaustive.search_work_limit = 0;
+  Pipeline<> exact(h.database, h.limits, exhaustive), bounded(h.database, h.limits);  // bounded: the default config
+  const long long limit = bounded.config().search_work_limit;
+  REQUIRE(limit > 0);
+  SearchStats exact_stats, bounded_stats;
   exact.set_search_stats(&exact_stats);
-  cut.set_search_stats(&cut_stats);
-  int searched = 0;
+  bounded.set_search_stats(&bounded_stats);
+  auto work = [](const SearchStats& now, const SearchStats& before) {
+    return now.boxes - before.boxes + now.rows - before.rows + now.row_bounds - before.row_bounds;
+  };
+  int searched = 0, exact_over_limit = 0, bounded_cut = 0;
+  long long bounded_max = 0;
   for (const Frame& f : input.frames) {
-    const SearchStats before = exact_stats;
+    const SearchStats exact_before = exact_stats, bounded_before = bounded_stats;
     const PipelineOutput& e = exact.process(f);
-    const long long work = exact_stats.boxes - before.boxes + exact_stats.rows - before.rows;
+    const long long exact_work = work(exact_stats, exact_before);
     if (e.match_count == 0) {
-      CHECK(work == 0);  // no search this frame
+      CHECK(exact_work == 0);  // no search this frame
     } else {
       ++searched;
-      CHECK(exact_stats.rows > before.rows);  // at least the answer's row distance
-      CHECK(work < h.database.sample_count());  // the box tree prunes (brute force would compute every row)
+      CHECK(exact_stats.rows > exact_before.rows);  // at least the answer's row distance
+      CHECK(exact_work < h.database.sample_count());  // the box tree prunes (brute force would compute every row)
+      exact_over_limit += exact_work > 2 * (limit + 16);
     }
-    cut.process(f);
+    const PipelineOutput& b = bounded.process(f);
+    const long long bounded_work = work(bounded_stats, bounded_before);
+    if (b.match_count == 0) CHECK(bounded_work == 0);
+    bounded_max = std::max(bounded_max, bounded_work);
+    // The limit counts hints, box bounds and a leaf's rows, checked before each node; the
+    // counters add a row's byte bound and its distance separately, so they count at least
+    // what the limit counts and at most twice that.
+    if (!b.search_complete) CHECK(bounded_work >= limit);
+    bounded_cut += !b.search_complete;
   }
   REQUIRE(searched > 0);
-  // the limit bounds the work per search (plus the last node it was entered in), so the
-  // limited pipeline does less in total
-  CHECK(cut_stats.boxes + cut_stats.rows < exact_stats.boxes + exact_stats.rows);
+  WARN(searched << " searching frames: exact, " << exact_over_limit << " of them above twice the limit " << limit
+                << "; bounded, " << bounded_cut << " cut, at most " << bounded_max << " units");
+  CHECK(exact_over_limit > 0);  // the input has frames the limit cuts
+  CHECK(bounded_cut > 0);
+  CHECK(bounded_max <= 2 * (limit + 16));  // one node past the limit at most (16 children or a leaf's 8 rows)
   // detached: no further counting
   exact.set_search_stats(nullptr);
   const SearchStats frozen = exact_stats;

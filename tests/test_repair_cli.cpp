@@ -176,17 +176,25 @@ TEST_CASE("posegraft-repair writes the repaired motion and the labels", "[cli]")
 TEST_CASE("posegraft-repair --search-work-limit cuts the search and the summary says how often", "[cli]") {
   Workspace w;
   const fs::path out = w.dir / "out.bvh";
-  const Run exact = w.run(w.base() + " --output \"" + out.string() + "\"");
+  // the number after "searches cut by the work limit " in a summary line, -1 without it
+  auto cut_count = [](const std::string& summary) {
+    const std::string key = "searches cut by the work limit ";
+    const std::size_t at = summary.find(key);
+    return at == std::string::npos ? -1LL : std::stoll(summary.substr(at + key.size()));
+  };
+  const Run exact = w.run(w.base() + " --output \"" + out.string() + "\" --search-work-limit 0");
   REQUIRE(exact.exit_code == 0);
-  CHECK_THAT(exact.out, !Catch::Contains("searches cut"));  // the default summary is unchanged
+  CHECK_THAT(exact.out, !Catch::Contains("searches cut"));  // the exact search: nothing to report
+  const Run bounded = w.run(w.base() + " --output \"" + out.string() + "\"");  // the default: PipelineConfig's limit
+  REQUIRE(bounded.exit_code == 0);
+  CHECK(cut_count(bounded.out) >= 0);
   const Run cut = w.run(w.base() + " --output \"" + out.string() + "\" --search-work-limit 1");
   INFO(cut.err);
   REQUIRE(cut.exit_code == 0);
   CHECK(line_count(cut.out) == 1);
-  CHECK_THAT(cut.out, Catch::Contains("searches cut by the work limit "));
   // one unit of work never proves an answer on this database: every search was cut
-  const std::string n = cut.out.substr(cut.out.rfind(' ') + 1);
-  CHECK(std::stoll(n) > 0);
+  CHECK(cut_count(cut.out) > 0);
+  CHECK(cut_count(cut.out) >= cut_count(bounded.out));
   const io::BvhFile in = io::read_bvh(w.input.string()), rep = io::read_bvh(out.string());
   CHECK(rep.motion.frame_count() == in.motion.frame_count());
 }

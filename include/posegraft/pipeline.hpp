@@ -126,11 +126,16 @@ struct PipelineConfig {
   /// reads per searching frame (640 at the defaults), fewer at clip ends.
   int search_top_k = 8;
   int match_separation_samples = 10;
-  /// Work limit of the Eq. 1 search per frame (ReplacementQuery::work_limit): 0 = the
-  /// exact argmin on every frame; N > 0 bounds the frame's search cost and may, on the
-  /// frames that reach it, use the best sample found so far (PipelineOutput::
-  /// search_complete). Measured: docs/pipeline.md.
-  long long search_work_limit = 0;
+  /// Work limit of the Eq. 1 search per frame (ReplacementQuery::work_limit: box bounds
+  /// + row distances + row bounds): N > 0 bounds the frame's search cost and may, on the
+  /// frames that reach it, use the best samples found so far (PipelineOutput::
+  /// search_complete); 0 = the exact argmin on every frame, whatever it costs. The
+  /// default 1000 is a frame budget: measured (docs/benchmarks.md, "Pipeline per frame"),
+  /// per-frame p99 under 70 us with the shared CMU database (~26k poses; exact: up to
+  /// 231 us) and under 150 us with 1M poses (exact: up to 15 ms), with the same repair
+  /// (the pipeline test's pool 7.448 vs 7.447 mm; leave-one-subject-out 9.0 / 22.4 mm
+  /// against 9.0 / 22.6 exact, docs/evaluation.md).
+  long long search_work_limit = 1000;
   /// A joint that is low only because it oscillates (ConfidenceLabels::noisy: a jitter
   /// burst) is replaced by its own measurement low-passed with this time constant
   /// (seconds; first order, over every valid frame) instead of the database's rotation:
