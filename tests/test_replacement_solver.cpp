@@ -649,3 +649,40 @@ TEST_CASE("Work limit: the anytime search stops where told and never claims an a
   CHECK(result.complete);
   CHECK(result.matches[0].sample == expected.matches[0].sample);
 }
+
+TEST_CASE("Best-first dives to its first top_k samples: a cold search cut at once costs about one descent", "[solver]") {
+  // Without the dive, a cold best-first search pops near-equal bounds level by level before
+  // its first leaf; a work limit only cuts once top_k samples are held, so that cost was
+  // outside every limit (1M poses: ~7,800 box bounds on a pipeline's first search).
+  const Data& d = data();
+  ReplacementSolver<BruteForceSearch> reference(d.db);
+  BoxTreeSearch::Options by_bound;
+  by_bound.best_first_always = true;
+  const BoxTreeSearch tree(d.db, by_bound);
+  BoxTreeSearch::Scratch scratch(tree);
+  std::mt19937 rng(23);
+  RandomQuery r;
+  ReplacementResult expected;
+  long long worst = 0, worst_exact = 0;
+  for (int i = 0; i < (kSanitized ? 10 : 60); ++i) {
+    make_query(rng, r);
+    reference.solve(r.query, expected);
+    SearchQuery q;
+    q.target = reference.last_target();
+    q.weight = reference.last_weight();
+    q.top_k = 1 + i % kMaxTopK;
+    SearchStats cut_stats, exact_stats;
+    q.work_limit = 1;
+    q.stats = &cut_stats;
+    TopK got;
+    tree.search(q, got, scratch);
+    REQUIRE(got.count == q.top_k);
+    worst = std::max(worst, cut_stats.boxes);
+    q.work_limit = 0;
+    q.stats = &exact_stats;
+    tree.search(q, got, scratch);
+    worst_exact = std::max(worst_exact, exact_stats.boxes);
+  }
+  WARN("cold, cut at once: at most " << worst << " box bounds (exact: " << worst_exact << "), tree of " << tree.node_count() << " nodes");
+  CHECK(10 * worst < worst_exact);  // 27 against 923 here; 563 without the dive
+}

@@ -72,6 +72,7 @@
 #include <limits>
 #include <numeric>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #if defined(__SSE2__) || defined(_M_X64)
@@ -1251,23 +1252,37 @@ void BoxTreeSearch::best_first(const SearchQuery& q, TopK& out, Entry* heap, con
   long long work = q.hint_count + 1;
   while (size > 0) {
     std::pop_heap(heap, heap + size, later);
-    const Entry e = heap[--size];
+    Entry e = heap[--size];
     if (e.bound > out.bound()) break;  // every other pending bound is at least as large
-    if (cut_by_work_limit(q, work, out)) return;
-    const Node& nd = nodes_[static_cast<std::size_t>(e.node)];
-    work += nd.child_count == 0 ? nd.count : nd.child_count;  // rows of a leaf, else child bounds
-    if (nd.child_count == 0) {
-      evaluate_leaf(q, out, nd, row_bound);
-      continue;
+    // One node, or while out holds fewer than top_k samples a dive: the nearest child
+    // next, down to a leaf, its siblings waiting in the heap. Without it a cold start in a
+    // large tree pops thousands of near-equal bounds level by level before its first
+    // leaf (1M poses: ~7,800 box bounds, past any work limit, which only cuts once out is
+    // full). Which nodes dive depends on the query alone, never on the work limit, so a
+    // larger limit still sees a superset.
+    for (;;) {
+      if (cut_by_work_limit(q, work, out)) return;
+      const Node& nd = nodes_[static_cast<std::size_t>(e.node)];
+      work += nd.child_count == 0 ? nd.count : nd.child_count;  // rows of a leaf, else child bounds
+      if (nd.child_count == 0) {
+        evaluate_leaf(q, out, nd, row_bound);
+        break;
+      }
+      const bool dive = out.count < out.k;
+      const float bound = out.bound();
+      Entry nearest{-1, std::numeric_limits<float>::infinity()};
+      for (int c = nd.child_begin; c < nd.child_begin + nd.child_count; ++c) {
+        Entry child{c, bound_of(c, bound)};
+        if (child.bound > bound) continue;
+        if (dive && (nearest.node < 0 || later(nearest, child))) std::swap(nearest, child);
+        if (child.node < 0) continue;
+        heap[size++] = child;
+        std::push_heap(heap, heap + size, later);
+      }
+      if (q.stats) q.stats->boxes += nd.child_count;
+      if (nearest.node < 0) break;
+      e = nearest;
     }
-    const float bound = out.bound();
-    for (int c = nd.child_begin; c < nd.child_begin + nd.child_count; ++c) {
-      const float b = bound_of(c, bound);
-      if (b > bound) continue;
-      heap[size++] = Entry{c, b};
-      std::push_heap(heap, heap + size, later);
-    }
-    if (q.stats) q.stats->boxes += nd.child_count;
   }
 }
 
