@@ -6,7 +6,8 @@
 //   posegraft-pipeline-pool [--data DIR] [--seed-base N] [--draws K] [--search-work-limit W] [--per-clip]
 //
 // Defaults: the project's sample clips, seed base 20261213, 8 draws (the test's pool), the
-// default PipelineConfig (--search-work-limit sets PipelineConfig::search_work_limit).
+// default PipelineConfig (--search-work-limit sets PipelineConfig::search_work_limit; the
+// line then starts with it, or with "exact search" for 0).
 // Prints one line (and with --per-clip one line per held-out clip first).
 #include "pipeline_pool.hpp"
 
@@ -62,7 +63,8 @@ int main(int argc, char** argv) try {
                   c.faulty_frames, c.raw_mm(), c.repaired_mm(), c.clean_frames, c.clean_mm());
   const pipeline_pool::Sums& s = pool.all;
   if (s.faulty_frames == 0) usage("no faulty frames in the pool");
-  if (config.search_work_limit > 0) std::printf("search work limit %lld: ", config.search_work_limit);
+  if (config.search_work_limit == 0) std::printf("exact search: ");
+  else if (config.search_work_limit != posegraft::PipelineConfig{}.search_work_limit) std::printf("search work limit %lld: ", config.search_work_limit);
   std::printf("seed base %llu, %d draws per clip: faulty frames %lld, raw %.3f mm, repaired %.3f mm (%.2f %% of raw); clean frames %lld, changed %.3f mm\n",
               seed_base, draws, s.faulty_frames, s.raw_mm(), s.repaired_mm(), 100.0 * s.repaired_mm() / s.raw_mm(), s.clean_frames,
               s.clean_mm());
