@@ -12,13 +12,15 @@
 // 13_30 are not in it, so take NAME from those); limits are learned from DIR's other
 // clips either way. Every frame is timed; the sequence is replayed N times
 // (reset() between replays, so each replay's first frame -- no warm start -- is in the
-// figures). --work-limit W sets PipelineConfig::search_work_limit (0 = exact, the
-// default); the frames whose search it cut are counted. Also printed: the mean joint
-// position error against the truth on frames with a corrupted joint, input and output
-// (first replay), and the search's work per searching frame of the first replay (box
-// bounds + row distances + row bounds, Pipeline::set_search_stats: work_median,
-// work_p99; machine-independent, unlike the times). Baseline in the same run: JointConfidence::evaluate alone on the same
-// frames. Prints median / p99 / max in microseconds and the ratio to the baseline.
+// figures). --work-limit W sets PipelineConfig::search_work_limit (default the
+// config's, 1000; 0 = exact); the frames whose search it cut are counted. Also printed:
+// the mean joint position error against the truth on frames with a corrupted joint,
+// input and output (first replay), and the search's work per searching frame of the
+// first replay (box bounds + row distances + row bounds, Pipeline::set_search_stats:
+// work_median, work_p99; machine-independent, unlike the times; up to twice what the
+// limit counts, which takes a leaf's row once). Baseline in the same run:
+// JointConfidence::evaluate alone on the same frames. Prints median / p99 / max in
+// microseconds and the ratio to the baseline.
 #include <posegraft/posegraft.hpp>
 
 #include <algorithm>

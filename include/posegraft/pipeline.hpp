@@ -130,9 +130,9 @@ struct PipelineConfig {
   /// + row distances + row bounds): N > 0 bounds the frame's search cost and may, on the
   /// frames that reach it, use the best samples found so far (PipelineOutput::
   /// search_complete); 0 = the exact argmin on every frame, whatever it costs. The
-  /// default 1000 is a frame budget: measured (docs/benchmarks.md, "Pipeline per frame"),
-  /// per-frame p99 under 70 us with the shared CMU database (~26k poses; exact: up to
-  /// 231 us) and under 150 us with 1M poses (exact: up to 15 ms), with the same repair
+  /// default 1000 is a frame budget: measured (docs/benchmarks.md, "The default frame
+  /// budget"), per-frame p99 33-99 us with the shared CMU database (~26k poses; exact: up
+  /// to 235 us) and 59-104 us with 1M poses (exact: up to 7.4 ms), with the same repair
   /// (the pipeline test's pool 7.448 vs 7.447 mm; leave-one-subject-out 9.0 / 22.4 mm
   /// against 9.0 / 22.6 exact, docs/evaluation.md).
   long long search_work_limit = 1000;
