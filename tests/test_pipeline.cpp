@@ -78,8 +78,8 @@ TEST_CASE("Injected faults are repaired to at most 40% of the raw error", "[pipe
   WARN("faulty frames: " << faulty_frames << ", raw " << raw_mm << " mm, repaired " << ours_mm
                          << " mm (" << 100.0 * ours_mm / raw_mm << "%); clean frames: " << clean_frames << ", changed "
                          << clean_mm << " mm");
-  // Issue 5's goal is ours <= 40% of raw; measured here: 38.4% (docs/pipeline.md; 38.0%
-  // with seed base 1 and 16 draws). This bound guards the goal.
+  // Issue 5's goal is ours <= 40% of raw; measured here: 38.3% (docs/pipeline.md; 37.8%
+  // with seed base 1 and 16 draws, 43.3% with 4242). This bound guards the goal.
   CHECK(ours_mm <= 0.40 * raw_mm);
   CHECK(clean_mm <= 5.0);
 }

@@ -163,6 +163,13 @@ struct ConfidenceConfig {
   /// (a bone's roll turned by 180 degrees) last longer than continuity_hold_s. 0 disables.
   float jump_latch_rad = 2.094f;
   float jump_latch_max_s = 0.5f;
+  /// How long a flip is remembered (s): for this long after it, the step that undoes it is
+  /// a resumption (below), also once the latch has expired. Longer than jump_latch_max_s,
+  /// so that the undo of a flip that outlasted the latch is not taken for a new flip and
+  /// held low on the tracker's first good frames; not for ever, since a garbage step
+  /// would then make some unrelated step seconds later a resumption. Measured 1 s (the
+  /// former 2 x jump_latch_max_s) against 2 s: docs/confidence.md, "Resumption".
+  float flip_memory_s = 2.0f;
   /// Jitter test (a joint shaking while the tracker loses lock): a REVERSAL is a frame whose
   /// angular velocity and the previous one both exceed jitter_speed_min_rad_s and point
   /// more than 90 degrees apart; `jitter_reversals` consecutive reversals fire (score 1).
@@ -179,7 +186,7 @@ struct ConfidenceConfig {
   float frozen_epsilon_rad = 1e-6f;
   /// Resumption (on by default): the step that ends a fault the cue has seen -- the step
   /// out of a frozen run, the step that undoes a recorded flip (also after the latch
-  /// expired, for up to 2 x jump_latch_max_s after the flip) -- neither fires nor holds,
+  /// expired, for up to flip_memory_s after the flip) -- neither fires nor holds,
   /// and ends a running hold. Off, such a step fired
   /// and held the joint low for continuity_hold_s on the tracker's first good frames
   /// again (and the undo of a flip longer than jump_latch_max_s latched as a new flip):
@@ -504,6 +511,7 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
         const auto ju = static_cast<std::size_t>(j);
         continuity_until_s_[ju] = std::min(continuity_until_s_[ju], frame.time_s + static_cast<double>(c.continuity_hold_s));
         latch_until_s_[ju] = std::min(latch_until_s_[ju], frame.time_s + static_cast<double>(c.jump_latch_max_s));
+        flip_until_s_[ju] = std::min(flip_until_s_[ju], frame.time_s + static_cast<double>(c.flip_memory_s));
       }
   }
   const double now = frame.time_s;
@@ -612,7 +620,7 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
           // for ever: state older than that must not change labels (a garbage step
           // would otherwise turn some unrelated step seconds later into a "resumption";
           // tests/test_pipeline_abuse.cpp checks recovery within 30 frames).
-          flip_until_s_[ju] = now + 2.0 * static_cast<double>(c.jump_latch_max_s);
+          flip_until_s_[ju] = now + static_cast<double>(c.flip_memory_s);
         }
         if (latch_step_rad_[ju] > 0.f) cont = std::max(cont, 1.f);
       }
