@@ -536,7 +536,7 @@ TEST_CASE("Resumption: the step that ends a long flip or a freeze neither fires 
     const int el = limb_of(limbs, false, true)->hinge;
     const auto ue = static_cast<std::size_t>(el);
     // a 170-degree twist flip of the elbow for 0.8 s (longer than the 0.5 s latch, within
-    // the 1 s the flip is remembered), then undone
+    // the 2 s the flip is remembered, ConfidenceConfig::flip_memory_s), then undone
     std::vector<Frame> flip = to_frames(synthetic_motion(s, 120));
     for (std::size_t t = 30; t < 54; ++t)
       flip[t].pose.local_rotations[ue] = math::normalize_or_identity(flip[t].pose.local_rotations[ue] * math::from_axis_angle(limits.limit(el).axis, 170.f * kDeg));
@@ -563,6 +563,17 @@ TEST_CASE("Resumption: the step that ends a long flip or a freeze neither fires 
     const std::vector<ConfidenceLabels> m = run(with, mirrored(s, flip));
     check_flagged(s, m[30], er, Cue::continuity);
     for (std::size_t t = 60; t < 120; ++t) CHECK(m[t].label[static_cast<std::size_t>(er)] == Label::confident);
+    // a flip of 1.5 s: remembered by the default (2 s), forgotten by a memory of 1 s, whose
+    // undo then latches as a new flip and holds the tracker's good frames low
+    std::vector<Frame> longer = to_frames(synthetic_motion(s, 120));
+    for (std::size_t t = 30; t < 75; ++t)
+      longer[t].pose.local_rotations[ue] = math::normalize_or_identity(longer[t].pose.local_rotations[ue] * math::from_axis_angle(limits.limit(el).axis, 170.f * kDeg));
+    ConfidenceConfig short_memory = on;
+    short_memory.flip_memory_s = 1.f;
+    JointConfidence<> forgetful(s, limits, short_memory);
+    const std::vector<ConfidenceLabels> l = run(with, longer), lf = run(forgetful, longer);
+    for (std::size_t t = 75; t < 120; ++t) CHECK(l[t].label[ue] == Label::confident);
+    CHECK(lf[75].label[ue] == Label::low);
   }
 }
 
