@@ -133,8 +133,8 @@ struct PipelineConfig {
   /// default 1000 is a frame budget: measured (docs/benchmarks.md, "The default frame
   /// budget"), per-frame p99 33-99 us with the shared CMU database (~26k poses; exact: up
   /// to 235 us) and 59-104 us with 1M poses (exact: up to 7.4 ms), with the same repair
-  /// (the pipeline test's pool 7.448 vs 7.447 mm; leave-one-subject-out 9.0 / 22.4 mm
-  /// against 9.0 / 22.6 exact, docs/evaluation.md).
+  /// (the pipeline test's pool 7.416 vs 7.414 mm; leave-one-subject-out 9.0 / 22.4 mm
+  /// against 9.0 / 22.5 exact, docs/evaluation.md).
   long long search_work_limit = 1000;
   /// A joint that is low only because it oscillates (ConfidenceLabels::noisy: a jitter
   /// burst) is replaced by its own measurement low-passed with this time constant
