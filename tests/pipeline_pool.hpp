@@ -6,6 +6,12 @@
 // leading frames dropped. The pool: every clip held out in turn, `draws` fault
 // sequences each (seed_base + 1000 k + the clip's index, k < draws, 1.5 onsets per second),
 // the faulty frames pooled. Error = mean joint position error (FK) over the joints with data.
+//
+// Every figure is also given without the truth frames that lie in a defect of the raw CMU
+// data (confidence_test::defect_mask, the oracle of the confidence tests: joint flips and
+// twist spins of the capture solver, frozen joints, rolls moved along a limb, rigs with a
+// hinge bent backwards). There the truth itself is wrong, and a repair that refuses to
+// follow a flip is counted as an error; docs/pipeline.md reports both figures.
 #pragma once
 
 #include <posegraft/eval/fault_injector.hpp>
@@ -13,8 +19,11 @@
 #include <posegraft/pipeline.hpp>
 #include <posegraft/posegraft.hpp>
 
+#include "confidence_data.hpp"
 #include "test_support.hpp"
 
+#include <algorithm>
+#include <cstddef>
 #include <cstdint>
 #include <filesystem>
 #include <string>
@@ -27,6 +36,7 @@ struct HeldOut {
   posegraft::Motion truth;              // 30 fps, the conversion's frames dropped
   posegraft::PoseDatabase database;     // every other clip of the directory
   posegraft::LimitTable limits;         // literature table widened by what the database's motions do
+  std::vector<bool> truth_defect;       // per truth frame: some joint lies in a data defect (defect_mask)
 };
 
 /// `clip` (a file stem) of the *.bvh files of `dir` held out. Throws posegraft::Error when
@@ -39,8 +49,12 @@ inline HeldOut make_held_out(const std::string& dir, const std::string& clip) {
     io::BvhFile b = io::read_bvh(f);
     if (std::filesystem::path(f).stem() == clip) {
       Motion m = b.motion;
-      m.frames.erase(m.frames.begin(), m.frames.begin() + kCmuConversionFrames);
+      m.frames.erase(m.frames.begin(), m.frames.begin() + std::min<std::ptrdiff_t>(kCmuConversionFrames, m.frame_count()));
       h.truth = resample(m, 30.0);
+      const std::vector<std::vector<bool>> defects = confidence_test::defect_mask(m, h.truth);
+      h.truth_defect.assign(defects.size(), false);
+      for (std::size_t t = 0; t < defects.size(); ++t)
+        for (bool d : defects[t]) h.truth_defect[t] = h.truth_defect[t] || d;
     } else {
       motions.push_back(std::move(b.motion));
     }
@@ -57,15 +71,29 @@ inline HeldOut make_held_out(const std::string& dir, const std::string& clip) {
   return h;
 }
 
-/// Sums over the faulty frames (raw input and repaired) and the clean frames of one clip or
-/// of the whole pool, in metres x frames.
-struct Sums {
-  std::string clip;
+/// Sums over the faulty frames (raw input and repaired) and the clean frames, in metres x
+/// frames.
+struct Figures {
   long long faulty_frames = 0, clean_frames = 0;
   double raw = 0.0, repaired = 0.0, clean = 0.0;
   double raw_mm() const { return faulty_frames ? 1000.0 * raw / faulty_frames : 0.0; }
   double repaired_mm() const { return faulty_frames ? 1000.0 * repaired / faulty_frames : 0.0; }
   double clean_mm() const { return clean_frames ? 1000.0 * clean / clean_frames : 0.0; }
+  void add(const Figures& o) {
+    faulty_frames += o.faulty_frames;
+    clean_frames += o.clean_frames;
+    raw += o.raw;
+    repaired += o.repaired;
+    clean += o.clean;
+  }
+};
+
+/// One clip or the whole pool: every frame (the inherited figures), and the same without
+/// the frames whose truth lies in a data defect.
+struct Sums : Figures {
+  std::string clip;
+  Figures outside_defects;
+  long long defect_frames = 0;  // input frames (over all draws) whose truth lies in a data defect
 };
 
 struct Pool {
@@ -95,22 +123,24 @@ inline Pool run_pool(const std::string& dir, std::uint64_t seed_base, int draws,
         bool faulty = false;
         for (int j = 0; j < s.joint_count(); ++j) faulty = faulty || input.corrupted[fu][static_cast<std::size_t>(j)];
         const double ours = eval::mean_joint_position_error_m(s, out.pose, truth);
+        Figures f;
         if (faulty) {
-          c.raw += eval::mean_joint_position_error_m(s, input.frames[fu].pose, truth);
-          c.repaired += ours;
-          ++c.faulty_frames;
+          f.raw = eval::mean_joint_position_error_m(s, input.frames[fu].pose, truth);
+          f.repaired = ours;
+          f.faulty_frames = 1;
         } else {
-          c.clean += ours;
-          ++c.clean_frames;
+          f.clean = ours;
+          f.clean_frames = 1;
         }
+        c.add(f);
+        if (h.truth_defect[static_cast<std::size_t>(input.truth_frame[fu])]) ++c.defect_frames;
+        else c.outside_defects.add(f);
       }
     }
     ++clip_index;
-    pool.all.raw += c.raw;
-    pool.all.repaired += c.repaired;
-    pool.all.clean += c.clean;
-    pool.all.faulty_frames += c.faulty_frames;
-    pool.all.clean_frames += c.clean_frames;
+    pool.all.add(c);
+    pool.all.outside_defects.add(c.outside_defects);
+    pool.all.defect_frames += c.defect_frames;
     pool.clips.push_back(std::move(c));
   }
   return pool;

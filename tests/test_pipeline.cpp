@@ -82,6 +82,21 @@ TEST_CASE("Injected faults are repaired to at most 40% of the raw error", "[pipe
   // with seed base 1 and 16 draws, 43.3% with 4242). This bound guards the goal.
   CHECK(ours_mm <= 0.40 * raw_mm);
   CHECK(clean_mm <= 5.0);
+  // The same frames without those whose truth lies in a defect of the raw CMU data (the
+  // confidence tests' oracle; 05_08's capture flips, which the repair rightly refuses to
+  // follow): measured 33.5 %, clean frames 0.67 mm. Both figures are reported; the bound on
+  // all frames above stays the goal's check.
+  const pipeline_pool::Figures& o = pool.all.outside_defects;
+  REQUIRE(pool.all.defect_frames > 0);
+  REQUIRE(o.faulty_frames + o.clean_frames + pool.all.defect_frames == faulty_frames + clean_frames);
+  WARN("without the " << pool.all.defect_frames << " frames in a data defect: raw " << o.raw_mm() << " mm, repaired "
+                      << o.repaired_mm() << " mm (" << 100.0 * o.repaired_mm() / o.raw_mm() << "%); clean frames changed "
+                      << o.clean_mm() << " mm");
+  CHECK(o.repaired_mm() <= 0.40 * o.raw_mm());
+  CHECK(o.clean_mm() <= 5.0);
+  // The defects are where the repair and the truth disagree: leaving them out must not
+  // make the clean frames worse.
+  CHECK(o.clean_mm() <= clean_mm);
 }
 
 namespace {

@@ -8,7 +8,9 @@
 // Defaults: the project's sample clips, seed base 20261213, 8 draws (the test's pool), the
 // default PipelineConfig (--search-work-limit sets PipelineConfig::search_work_limit; the
 // line then starts with it, or with "exact search" for 0).
-// Prints one line (and with --per-clip one line per held-out clip first).
+// Prints one line (and with --per-clip one line per held-out clip first); the line ends with
+// the same figures without the frames whose truth lies in a defect of the raw CMU data
+// (tests/pipeline_pool.hpp).
 #include "pipeline_pool.hpp"
 
 #include <cerrno>
@@ -59,15 +61,22 @@ int main(int argc, char** argv) try {
   const pipeline_pool::Pool pool = pipeline_pool::run_pool(dir, seed_base, draws, config);
   if (per_clip)
     for (const pipeline_pool::Sums& c : pool.clips)
-      std::printf("%s: faulty frames %lld, raw %.2f mm, repaired %.2f mm; clean frames %lld, changed %.2f mm\n", c.clip.c_str(),
-                  c.faulty_frames, c.raw_mm(), c.repaired_mm(), c.clean_frames, c.clean_mm());
+      std::printf("%s: faulty frames %lld, raw %.2f mm, repaired %.2f mm; clean frames %lld, changed %.2f mm; in a data defect %lld frames, "
+                  "outside: repaired %.2f of raw %.2f mm\n",
+                  c.clip.c_str(), c.faulty_frames, c.raw_mm(), c.repaired_mm(), c.clean_frames, c.clean_mm(), c.defect_frames,
+                  c.outside_defects.repaired_mm(), c.outside_defects.raw_mm());
   const pipeline_pool::Sums& s = pool.all;
   if (s.faulty_frames == 0) usage("no faulty frames in the pool");
   if (config.search_work_limit == 0) std::printf("exact search: ");
   else if (config.search_work_limit != posegraft::PipelineConfig{}.search_work_limit) std::printf("search work limit %lld: ", config.search_work_limit);
-  std::printf("seed base %llu, %d draws per clip: faulty frames %lld, raw %.3f mm, repaired %.3f mm (%.2f %% of raw); clean frames %lld, changed %.3f mm\n",
+  std::printf("seed base %llu, %d draws per clip: faulty frames %lld, raw %.3f mm, repaired %.3f mm (%.2f %% of raw); clean frames %lld, changed %.3f mm",
               seed_base, draws, s.faulty_frames, s.raw_mm(), s.repaired_mm(), 100.0 * s.repaired_mm() / s.raw_mm(), s.clean_frames,
               s.clean_mm());
+  const pipeline_pool::Figures& o = s.outside_defects;
+  if (o.faulty_frames > 0)
+    std::printf("; without the %lld frames whose truth lies in a data defect: faulty frames %lld, raw %.3f mm, repaired %.3f mm (%.2f %% of raw); clean frames %lld, changed %.3f mm",
+                s.defect_frames, o.faulty_frames, o.raw_mm(), o.repaired_mm(), 100.0 * o.repaired_mm() / o.raw_mm(), o.clean_frames, o.clean_mm());
+  std::printf("\n");
   return 0;
 } catch (const std::exception& e) {
   std::fprintf(stderr, "posegraft-pipeline-pool: %s\n", e.what());
