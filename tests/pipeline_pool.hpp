@@ -23,6 +23,7 @@
 #include "test_support.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -96,9 +97,19 @@ struct Sums : Figures {
   long long defect_frames = 0;  // input frames (over all draws) whose truth lies in a data defect
 };
 
+/// The faulty frames of one fault type: a frame belongs to the type that corrupted most
+/// of its joints (the lower FaultType on a tie). Detection counts the corrupted joint-frames
+/// of that type and those the pipeline flagged (label not confident) or replaced.
+struct TypeFigures {
+  Figures all, outside_defects;
+  long long corrupted_joint_frames = 0, detected_joint_frames = 0;
+  double recall() const { return corrupted_joint_frames ? static_cast<double>(detected_joint_frames) / corrupted_joint_frames : 0.0; }
+};
+
 struct Pool {
   Sums all;
   std::vector<Sums> clips;  // in file order
+  std::array<TypeFigures, posegraft::eval::kFaultTypeCount> by_type;
 };
 
 /// The pool over every clip of `dir` (see the top of this file), each pipeline with `config`.
@@ -123,17 +134,33 @@ inline Pool run_pool(const std::string& dir, std::uint64_t seed_base, int draws,
         bool faulty = false;
         for (int j = 0; j < s.joint_count(); ++j) faulty = faulty || input.corrupted[fu][static_cast<std::size_t>(j)];
         const double ours = eval::mean_joint_position_error_m(s, out.pose, truth);
+        const bool defect = h.truth_defect[static_cast<std::size_t>(input.truth_frame[fu])];
         Figures f;
         if (faulty) {
           f.raw = eval::mean_joint_position_error_m(s, input.frames[fu].pose, truth);
           f.repaired = ours;
           f.faulty_frames = 1;
+          std::array<int, eval::kFaultTypeCount> by_type{};
+          for (int j = 0; j < s.joint_count(); ++j) {
+            const std::int8_t t = input.fault_of[fu][static_cast<std::size_t>(j)];
+            if (input.corrupted[fu][static_cast<std::size_t>(j)] && t >= 0) ++by_type[static_cast<std::size_t>(t)];
+          }
+          const auto type = static_cast<std::size_t>(std::max_element(by_type.begin(), by_type.end()) - by_type.begin());
+          TypeFigures& tf = pool.by_type[type];
+          tf.all.add(f);
+          if (!defect) tf.outside_defects.add(f);
+          for (int j = 0; j < s.joint_count(); ++j) {
+            const auto ju = static_cast<std::size_t>(j);
+            if (!input.corrupted[fu][ju] || input.fault_of[fu][ju] != static_cast<std::int8_t>(type)) continue;
+            ++tf.corrupted_joint_frames;
+            tf.detected_joint_frames += out.labels.label[ju] != Label::confident || out.replaced[ju];
+          }
         } else {
           f.clean = ours;
           f.clean_frames = 1;
         }
         c.add(f);
-        if (h.truth_defect[static_cast<std::size_t>(input.truth_frame[fu])]) ++c.defect_frames;
+        if (defect) ++c.defect_frames;
         else c.outside_defects.add(f);
       }
     }

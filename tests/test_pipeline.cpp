@@ -97,6 +97,23 @@ TEST_CASE("Injected faults are repaired to at most 40% of the raw error", "[pipe
   // The defects are where the repair and the truth disagree: leaving them out must not
   // make the clean frames worse.
   CHECK(o.clean_mm() <= clean_mm);
+  // By fault type (posegraft-pipeline-pool --by-fault-type): the types partition the faulty
+  // frames, every type occurs in the pool, and a joint the sensor reports missing or
+  // inferred is never passed through as confident.
+  long long typed_frames = 0;
+  double typed_raw = 0.0;
+  for (int t = 0; t < eval::kFaultTypeCount; ++t) {
+    const pipeline_pool::TypeFigures& f = pool.by_type[static_cast<std::size_t>(t)];
+    INFO(eval::to_string(static_cast<eval::FaultType>(t)) << ": " << f.all.faulty_frames << " faulty frames, detected " << f.recall());
+    CHECK(f.all.faulty_frames > 0);
+    CHECK(f.detected_joint_frames <= f.corrupted_joint_frames);
+    typed_frames += f.all.faulty_frames;
+    typed_raw += f.all.raw;
+  }
+  CHECK(typed_frames == faulty_frames);
+  CHECK(typed_raw == Approx(pool.all.raw).epsilon(1e-9));
+  CHECK(pool.by_type[static_cast<std::size_t>(eval::FaultType::dropout)].recall() == 1.0);
+  CHECK(pool.by_type[static_cast<std::size_t>(eval::FaultType::inferred_wrong)].recall() == 1.0);
 }
 
 namespace {

@@ -3,12 +3,13 @@
 // draws, with exactly the test's protocol (tests/pipeline_pool.hpp; docs/pipeline.md, "How
 // well it repairs").
 //
-//   posegraft-pipeline-pool [--data DIR] [--seed-base N] [--draws K] [--search-work-limit W] [--per-clip]
+//   posegraft-pipeline-pool [--data DIR] [--seed-base N] [--draws K] [--search-work-limit W] [--per-clip] [--by-fault-type]
 //
 // Defaults: the project's sample clips, seed base 20261213, 8 draws (the test's pool), the
 // default PipelineConfig (--search-work-limit sets PipelineConfig::search_work_limit; the
 // line then starts with it, or with "exact search" for 0).
-// Prints one line (and with --per-clip one line per held-out clip first); the line ends with
+// Prints one line (and first, with --per-clip one line per held-out clip, with
+// --by-fault-type one line per fault type); the line ends with
 // the same figures without the frames whose truth lies in a defect of the raw CMU data
 // (tests/pipeline_pool.hpp).
 #include "pipeline_pool.hpp"
@@ -22,7 +23,7 @@ namespace {
 
 [[noreturn]] void usage(const std::string& problem) {
   std::fprintf(stderr,
-               "posegraft-pipeline-pool: %s\nusage: posegraft-pipeline-pool [--data DIR] [--seed-base N] [--draws K] [--search-work-limit W] [--per-clip]\n",
+               "posegraft-pipeline-pool: %s\nusage: posegraft-pipeline-pool [--data DIR] [--seed-base N] [--draws K] [--search-work-limit W] [--per-clip] [--by-fault-type]\n",
                problem.c_str());
   std::exit(2);
 }
@@ -42,12 +43,12 @@ int main(int argc, char** argv) try {
   std::string dir = std::string(POSEGRAFT_SAMPLE_DATA_DIR) + "/cmu";
   unsigned long long seed_base = 20261213;
   int draws = 8;
-  bool per_clip = false;
+  bool per_clip = false, by_fault_type = false;
   posegraft::PipelineConfig config;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--per-clip") {
-      per_clip = true;
+    if (a == "--per-clip" || a == "--by-fault-type") {
+      (a == "--per-clip" ? per_clip : by_fault_type) = true;
       continue;
     }
     if (i + 1 >= argc) usage(a == "--data" || a == "--seed-base" || a == "--draws" || a == "--search-work-limit" ? a + ": missing value" : "unknown option '" + a + "'");
@@ -67,6 +68,17 @@ int main(int argc, char** argv) try {
                   c.outside_defects.repaired_mm(), c.outside_defects.raw_mm());
   const pipeline_pool::Sums& s = pool.all;
   if (s.faulty_frames == 0) usage("no faulty frames in the pool");
+  if (by_fault_type)
+    for (int t = 0; t < posegraft::eval::kFaultTypeCount; ++t) {
+      const pipeline_pool::TypeFigures& f = pool.by_type[static_cast<std::size_t>(t)];
+      if (f.all.faulty_frames == 0) continue;
+      const pipeline_pool::Figures& o = f.outside_defects;
+      std::printf("%s: faulty frames %lld, raw %.2f mm, repaired %.2f mm (%.1f %% of raw, %.1f %% of the pool's repaired error), "
+                  "corrupted joint-frames detected %.3f; outside the data defects: %lld frames, %.1f %% of raw\n",
+                  posegraft::eval::to_string(static_cast<posegraft::eval::FaultType>(t)), f.all.faulty_frames, f.all.raw_mm(),
+                  f.all.repaired_mm(), 100.0 * f.all.repaired / f.all.raw, 100.0 * f.all.repaired / s.repaired, f.recall(),
+                  o.faulty_frames, o.raw > 0 ? 100.0 * o.repaired / o.raw : 0.0);
+    }
   if (config.search_work_limit == 0) std::printf("exact search: ");
   else if (config.search_work_limit != posegraft::PipelineConfig{}.search_work_limit) std::printf("search work limit %lld: ", config.search_work_limit);
   std::printf("seed base %llu, %d draws per clip: faulty frames %lld, raw %.3f mm, repaired %.3f mm (%.2f %% of raw); clean frames %lld, changed %.3f mm",
