@@ -112,6 +112,29 @@ struct Pool {
   std::array<TypeFigures, posegraft::eval::kFaultTypeCount> by_type;
 };
 
+/// Faulty frame `fu` of `input` (figures `f`, repaired as `out`) into the figures of its
+/// fault type (TypeFigures).
+inline void add_by_type(std::array<TypeFigures, posegraft::eval::kFaultTypeCount>& by_type,
+                        const posegraft::eval::FaultedSequence& input, std::size_t fu, int joint_count,
+                        const posegraft::PipelineOutput& out, const Figures& f, bool defect) {
+  const auto& corrupted = input.corrupted[fu];
+  const auto& fault_of = input.fault_of[fu];
+  std::array<int, posegraft::eval::kFaultTypeCount> joints{};
+  for (int j = 0; j < joint_count; ++j)
+    if (corrupted[static_cast<std::size_t>(j)] && fault_of[static_cast<std::size_t>(j)] >= 0)
+      ++joints[static_cast<std::size_t>(fault_of[static_cast<std::size_t>(j)])];
+  const auto type = static_cast<std::int8_t>(std::max_element(joints.begin(), joints.end()) - joints.begin());
+  TypeFigures& tf = by_type[static_cast<std::size_t>(type)];
+  tf.all.add(f);
+  if (!defect) tf.outside_defects.add(f);
+  for (int j = 0; j < joint_count; ++j) {
+    const auto ju = static_cast<std::size_t>(j);
+    if (!corrupted[ju] || fault_of[ju] != type) continue;
+    ++tf.corrupted_joint_frames;
+    tf.detected_joint_frames += out.labels.label[ju] != posegraft::Label::confident || out.replaced[ju];
+  }
+}
+
 /// The pool over every clip of `dir` (see the top of this file), each pipeline with `config`.
 inline Pool run_pool(const std::string& dir, std::uint64_t seed_base, int draws,
                      const posegraft::PipelineConfig& config = posegraft::PipelineConfig{}) {
@@ -140,21 +163,7 @@ inline Pool run_pool(const std::string& dir, std::uint64_t seed_base, int draws,
           f.raw = eval::mean_joint_position_error_m(s, input.frames[fu].pose, truth);
           f.repaired = ours;
           f.faulty_frames = 1;
-          std::array<int, eval::kFaultTypeCount> by_type{};
-          for (int j = 0; j < s.joint_count(); ++j) {
-            const std::int8_t t = input.fault_of[fu][static_cast<std::size_t>(j)];
-            if (input.corrupted[fu][static_cast<std::size_t>(j)] && t >= 0) ++by_type[static_cast<std::size_t>(t)];
-          }
-          const auto type = static_cast<std::size_t>(std::max_element(by_type.begin(), by_type.end()) - by_type.begin());
-          TypeFigures& tf = pool.by_type[type];
-          tf.all.add(f);
-          if (!defect) tf.outside_defects.add(f);
-          for (int j = 0; j < s.joint_count(); ++j) {
-            const auto ju = static_cast<std::size_t>(j);
-            if (!input.corrupted[fu][ju] || input.fault_of[fu][ju] != static_cast<std::int8_t>(type)) continue;
-            ++tf.corrupted_joint_frames;
-            tf.detected_joint_frames += out.labels.label[ju] != Label::confident || out.replaced[ju];
-          }
+          add_by_type(pool.by_type, input, fu, s.joint_count(), out, f, defect);
         } else {
           f.clean = ours;
           f.clean_frames = 1;

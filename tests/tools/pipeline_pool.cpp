@@ -47,8 +47,12 @@ int main(int argc, char** argv) try {
   posegraft::PipelineConfig config;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--per-clip" || a == "--by-fault-type") {
-      (a == "--per-clip" ? per_clip : by_fault_type) = true;
+    if (a == "--per-clip") {
+      per_clip = true;
+      continue;
+    }
+    if (a == "--by-fault-type") {
+      by_fault_type = true;
       continue;
     }
     if (i + 1 >= argc) usage(a == "--data" || a == "--seed-base" || a == "--draws" || a == "--search-work-limit" ? a + ": missing value" : "unknown option '" + a + "'");
