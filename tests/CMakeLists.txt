@@ -53,7 +53,7 @@ set_tests_properties(pipeline_pool_sample PROPERTIES
   PASS_REGULAR_EXPRESSION "^seed base 1, 1 draws per clip: faulty frames [1-9][0-9]*, raw [0-9.]+ mm, repaired [0-9.]+ mm \\([0-9.]+ % of raw\\); clean frames [0-9]+, changed [0-9.]+ mm")
 add_test(NAME pipeline_pool_by_fault_type COMMAND posegraft-pipeline-pool --seed-base 1 --draws 1 --by-fault-type)
 set_tests_properties(pipeline_pool_by_fault_type PROPERTIES
-  PASS_REGULAR_EXPRESSION "fold_into_body: faulty frames [1-9][0-9]*, raw [0-9.]+ mm, repaired [0-9.]+ mm \\([0-9.]+ % of raw, [0-9.]+ % of the pool's repaired error\\), corrupted joint-frames detected [01][.][0-9]+; outside the data defects: [0-9]+ frames, [0-9.]+ % of raw\n.*\nseed base 1, 1 draws per clip: ")
+  PASS_REGULAR_EXPRESSION "fold_into_body: faulty frames [1-9][0-9]*, raw [0-9.]+ mm, repaired [0-9.]+ mm \\([0-9.]+ % of raw, [0-9.]+ % of the pool's repaired error\\), corrupted joint-frames detected [01][.][0-9]+; outside the data defects: [0-9]+ frames, [0-9.]+ % of raw; frames with a corrupted joint not detected: [0-9]+, [0-9.]+ % of the type's repaired error\n.*\nseed base 1, 1 draws per clip: ")
 add_test(NAME pipeline_pool_bad_option COMMAND posegraft-pipeline-pool --draws none)
 set_tests_properties(pipeline_pool_bad_option PROPERTIES WILL_FAIL TRUE)
 add_test(NAME pipeline_pool_bad_work_limit COMMAND posegraft-pipeline-pool --search-work-limit -5)

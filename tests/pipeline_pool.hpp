@@ -99,9 +99,10 @@ struct Sums : Figures {
 
 /// The faulty frames of one fault type: a frame belongs to the type that corrupted most
 /// of its joints (the lower FaultType on a tie). Detection counts the corrupted joint-frames
-/// of that type and those the pipeline flagged (label not confident) or replaced.
+/// of that type and those the pipeline flagged (label not confident) or replaced;
+/// `undetected` sums the frames in which one of them was not.
 struct TypeFigures {
-  Figures all, outside_defects;
+  Figures all, outside_defects, undetected;
   long long corrupted_joint_frames = 0, detected_joint_frames = 0;
   double recall() const { return corrupted_joint_frames ? static_cast<double>(detected_joint_frames) / corrupted_joint_frames : 0.0; }
 };
@@ -127,12 +128,16 @@ inline void add_by_type(std::array<TypeFigures, posegraft::eval::kFaultTypeCount
   TypeFigures& tf = by_type[static_cast<std::size_t>(type)];
   tf.all.add(f);
   if (!defect) tf.outside_defects.add(f);
+  bool missed = false;
   for (int j = 0; j < joint_count; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     if (!corrupted[ju] || fault_of[ju] != type) continue;
+    const bool detected = out.labels.label[ju] != posegraft::Label::confident || out.replaced[ju];
     ++tf.corrupted_joint_frames;
-    tf.detected_joint_frames += out.labels.label[ju] != posegraft::Label::confident || out.replaced[ju];
+    tf.detected_joint_frames += detected;
+    missed = missed || !detected;
   }
+  if (missed) tf.undetected.add(f);
 }
 
 /// The pool over every clip of `dir` (see the top of this file), each pipeline with `config`.

@@ -78,10 +78,12 @@ int main(int argc, char** argv) try {
       if (f.all.faulty_frames == 0) continue;
       const pipeline_pool::Figures& o = f.outside_defects;
       std::printf("%s: faulty frames %lld, raw %.2f mm, repaired %.2f mm (%.1f %% of raw, %.1f %% of the pool's repaired error), "
-                  "corrupted joint-frames detected %.3f; outside the data defects: %lld frames, %.1f %% of raw\n",
+                  "corrupted joint-frames detected %.3f; outside the data defects: %lld frames, %.1f %% of raw; "
+                  "frames with a corrupted joint not detected: %lld, %.1f %% of the type's repaired error\n",
                   posegraft::eval::to_string(static_cast<posegraft::eval::FaultType>(t)), f.all.faulty_frames, f.all.raw_mm(),
                   f.all.repaired_mm(), 100.0 * f.all.repaired / f.all.raw, 100.0 * f.all.repaired / s.repaired, f.recall(),
-                  o.faulty_frames, o.raw > 0 ? 100.0 * o.repaired / o.raw : 0.0);
+                  o.faulty_frames, o.raw > 0 ? 100.0 * o.repaired / o.raw : 0.0, f.undetected.faulty_frames,
+                  f.all.repaired > 0 ? 100.0 * f.undetected.repaired / f.all.repaired : 0.0);
     }
   if (config.search_work_limit == 0) std::printf("exact search: ");
   else if (config.search_work_limit != posegraft::PipelineConfig{}.search_work_limit) std::printf("search work limit %lld: ", config.search_work_limit);
