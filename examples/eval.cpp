@@ -27,6 +27,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bitset>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -35,6 +36,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <numeric>
 #include <memory>
 #include <sstream>
 #include <string>
@@ -61,7 +63,7 @@ const char* const kUsage =
     "         [--gap S] [--lead-in S] [--jitter-deg D] [--hyperextension-deg MIN,MAX] [--twist-flip-deg MIN,MAX]\n"
     "         [--corrupt-threshold-deg D] [--drop-frames P] [--rom-threshold-deg D] [--penetration-threshold-m M]\n"
     "         [--holt SMOOTHING,CORRECTION,PREDICTION,JITTER_M,MAX_DEVIATION_M] [--one-euro MINCUTOFF,BETA,DCUTOFF]\n"
-    "         [--search-work-limit N] [--trace CLIP] [--quiet]\n"
+    "         [--search-work-limit N] [--rate HZ] [--trace CLIP] [--quiet]\n"
     "fault types: dropout inferred_wrong fold_into_body hyperextension left_right_swap jitter_burst twist_flip frozen\n";
 
 struct UsageError {
@@ -78,6 +80,8 @@ struct Options {
   std::vector<std::string> subjects;
   std::string trace_clip;  // per-frame trace of posegraft on this clip (DIR/trace_CLIP.tsv)
   long long search_work_limit = PipelineConfig{}.search_work_limit;  // of every posegraft variant (0 = exact)
+  double rate_hz = 30.0;        // input and database resampled to this rate
+  double far_s = 0.5;           // robustness: a frame this far from every fault is "far"
   double max_clip_s = 0.0;      // 0 = whole clips
   int max_clips_per_subject = 0;  // 0 = all
   std::uint64_t seed = 20261213;
@@ -155,6 +159,10 @@ Options parse_options(int argc, char** argv) {
       o.search_work_limit = static_cast<long long>(v);
     }
     else if (a == "--trace") o.trace_clip = value();
+    else if (a == "--rate") {
+      o.rate_hz = parse_number(a, value());
+      if (!(o.rate_hz >= 1.0 && o.rate_hz <= 1000.0)) throw UsageError{"--rate: expected a frame rate in 1..1000 Hz"};
+    }
     else if (a == "--subjects") o.subjects = split(value(), ',');
     else if (a == "--max-clip-seconds") o.max_clip_s = parse_number(a, value());
     else if (a == "--max-clips-per-subject") o.max_clips_per_subject = static_cast<int>(parse_number(a, value()));
@@ -295,11 +303,11 @@ PipelineConfig pipeline_config(int m, long long search_work_limit) {
 struct Clip {
   std::string name;     // file stem, e.g. 13_26
   std::string subject;  // e.g. 13
-  Motion truth;         // 30 fps, T-pose and its blend (frames 0-4) dropped, in the pipeline's layout
+  Motion truth;         // at --rate (30 fps by default), T-pose and its blend (frames 0-4) dropped, in the pipeline's layout
 };
 
-/// Every clip of `dir` at 30 fps without its T-pose and blend frames, in the CMU layout.
-std::vector<Clip> load_cmu_clips(const std::string& dir) {
+/// Every clip of `dir` at `rate_hz` without its T-pose and blend frames, in the CMU layout.
+std::vector<Clip> load_cmu_clips(const std::string& dir, double rate_hz) {
   std::vector<Clip> clips;
   for (const std::string& f : ex::bvh_files(dir)) {
     io::BvhFile b = io::read_bvh(f);
@@ -312,7 +320,7 @@ std::vector<Clip> load_cmu_clips(const std::string& dir) {
     c.name = fs::path(f).stem().string();
     const std::size_t us = c.name.find('_');
     c.subject = us == std::string::npos ? c.name : c.name.substr(0, us);
-    c.truth = resample(m, 30.0);
+    c.truth = resample(m, rate_hz);
     clips.push_back(std::move(c));
   }
   if (clips.empty()) throw Error(dir, 0, "no usable .bvh files");
@@ -342,7 +350,7 @@ std::vector<Motion> copy_motions(const std::vector<const Motion*>& motions) {
 
 PoseDatabase build_database(const std::vector<Motion>& copies) {
   DatabaseOptions options;
-  options.frame_rate_hz = 0.0;      // the clips are 30 fps already
+  options.frame_rate_hz = 0.0;      // the clips are at the input's rate already
   options.skip_leading_frames = 0;  // and have no T-pose or blend frames any more
   options.mirror = true;
   return PoseDatabase::build(copies.front().skeleton, copies, options);
@@ -722,7 +730,67 @@ struct SubjectInfo {
   int database_samples = 0;
 };
 
+/// Do-no-harm figures of posegraft (kOurs): what it does to motion that was fine.
+struct Robustness {
+  std::vector<double> clean_mm;                 // per clean frame: output error (raw input = truth there)
+  long long far_frames = 0, far_flagged = 0;    // frames farther than --far-s from every fault; with a flagged joint
+  std::vector<double> release_s;                // per event: data right again -> every joint of the event's limbs trusted
+  std::array<std::vector<double>, kTypes> release_type_s;
+  long long release_censored = 0;               // events whose flags outlasted the next fault or the clip
+  int clips_with_faults = 0, clips_worse = 0;   // faulty-frame error above the raw input's
+  double worst_ratio = 0;
+  std::string worst_clip;
+};
+
+/// Adds one clip's release times and far-from-fault flags (the frames' flagged joints of kOurs).
+void add_robustness(const Options& o, const Skeleton& s, const eval::FaultedSequence& input, const std::vector<std::bitset<kMaxJoints>>& flagged,
+                    Robustness& rb) {
+  const std::size_t T = input.frames.size();
+  // far frames: more than far_s from the nearest event's frames
+  std::vector<double> start, end;
+  for (const eval::FaultEvent& e : input.events) {
+    if (e.frame_count <= 0) continue;
+    start.push_back(input.frames[static_cast<std::size_t>(e.first_frame)].time_s);
+    end.push_back(input.frames[std::min(T - 1, static_cast<std::size_t>(e.first_frame + e.frame_count - 1))].time_s);
+  }
+  for (std::size_t t = 0; t < T; ++t) {
+    const double ts = input.frames[t].time_s;
+    bool far = true;
+    for (std::size_t k = 0; k < start.size() && far; ++k) far = ts < start[k] - o.far_s || ts > end[k] + o.far_s;
+    if (!far) continue;
+    ++rb.far_frames;
+    rb.far_flagged += flagged[t].any();
+  }
+  // release: from the first frame after the event whose joints are all right again, to the
+  // first frame with no flagged joint in the event's limbs (its joints and their descendants)
+  for (const eval::FaultEvent& e : input.events) {
+    if (e.frame_count <= 0 || e.joints.empty()) continue;
+    std::bitset<kMaxJoints> limb;
+    for (int j : e.joints) limb.set(static_cast<std::size_t>(j));
+    for (int j = 0; j < s.joint_count(); ++j)
+      if (s.parent(j) >= 0 && limb.test(static_cast<std::size_t>(s.parent(j)))) limb.set(static_cast<std::size_t>(j));
+    std::size_t limit = T;  // the next event's start
+    for (const eval::FaultEvent& n : input.events)
+      if (n.first_frame >= e.first_frame + e.frame_count) limit = std::min(limit, static_cast<std::size_t>(n.first_frame));
+    std::size_t f = static_cast<std::size_t>(e.first_frame + e.frame_count);
+    auto right = [&](std::size_t t) {
+      for (int j : e.joints)
+        if (input.corrupted[t][static_cast<std::size_t>(j)]) return false;
+      return true;
+    };
+    while (f < limit && !right(f)) ++f;
+    if (f >= limit) continue;  // the data never came right before the next fault
+    const double from = input.frames[f].time_s;
+    while (f < limit && (flagged[f] & limb).any()) ++f;
+    if (f >= limit) ++rb.release_censored;
+    const double released = f < T ? input.frames[f].time_s : input.frames[T - 1].time_s;
+    rb.release_s.push_back(released - from);
+    rb.release_type_s[static_cast<std::size_t>(e.type)].push_back(released - from);
+  }
+}
+
 struct Results {
+  Robustness robust;
   std::array<MethodStats, kMethodCount> methods;
   MethodStats truth;  // jitter, range of motion and penetration of the ground truth itself
   std::array<DetectionStats, kMethodCount> detection;
@@ -844,6 +912,7 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
 
       Pose pose;
       GlobalPose g;
+      std::vector<std::bitset<kMaxJoints>> ours_flagged(T);
       for (int m = 0; m < kMethodCount; ++m) {
         const auto mu = static_cast<std::size_t>(m);
         MethodStats& ms = r.methods[mu];
@@ -878,6 +947,11 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
           const double err = score_frame(cx, ct, t, out_pose, g, ms, js, subject);
           if (keep_series) series.push_back(1000.0 * err);
           if (out) score_labels(ct, t, out->labels, r.detection[mu]);
+          if (m == kOurs) {
+            for (int j = 0; j < s.joint_count(); ++j)
+              ours_flagged[t][static_cast<std::size_t>(j)] = out->labels.evaluated[static_cast<std::size_t>(j)] && out->labels.label[static_cast<std::size_t>(j)] != Label::confident;
+            if (!ct.faulty[t]) r.robust.clean_mm.push_back(1000.0 * err);
+          }
           if (m == kOurs && clip->name == o.trace_clip) {
             if (r.trace.empty()) r.trace = "frame\ttime_s\tevent\tcorrupted\traw_mm\tours_mm\tflagged (joint:cue)\treplaced\n";
             std::string flagged, replaced, corrupted;
@@ -925,6 +999,23 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
             sn.truth = *ct.pose[static_cast<std::size_t>(best)];
             sn.input = input.frames[static_cast<std::size_t>(best)].pose;
             sn.raw_mm = sn.raw_peak_mm;
+          }
+        }
+      }
+      add_robustness(o, s, input, ours_flagged, r.robust);
+      {
+        double raw = 0, ours = 0;
+        for (std::size_t t = 0; t < T; ++t)
+          if (ct.faulty[t]) {
+            raw += rec.error_mm[kRaw][t];
+            ours += rec.error_mm[kOurs][t];
+          }
+        if (raw > 0) {
+          ++r.robust.clips_with_faults;
+          r.robust.clips_worse += ours > raw;
+          if (ours / raw > r.robust.worst_ratio) {
+            r.robust.worst_ratio = ours / raw;
+            r.robust.worst_clip = clip->name;
           }
         }
       }
@@ -1225,6 +1316,43 @@ struct Report {
   std::string numbers;
 };
 
+/// The do-no-harm figures of posegraft (Robustness) as a report section and numbers.
+void write_robustness(const Options& o, const Results& r, Numbers& N, std::ostringstream& md) {
+  const Robustness& rb = r.robust;
+  const DetectionStats& d = r.detection[kOurs];
+  md << "## Do no harm (posegraft, at " << Numbers::fmt(o.rate_hz, 0) << " Hz)\n\n";
+  md << "What the repair does to motion that was fine, worst cases beside the means. Clean frames: output error on frames "
+        "without a corrupted joint (the raw input is the truth there). Far frames: farther than "
+     << Numbers::fmt(o.far_s, 2) << " s from every fault event. Release: from the first frame after an event at which its "
+        "joints are right again, to the first frame with no flagged joint in the event's limbs (its joints and their "
+        "descendants); an event whose flags outlast the next event or the clip counts with the time it had (censored).\n\n";
+  md << "| figure | value |\n|---|---:|\n";
+  md << "| clean frames changed, mean mm | " << N("robust.clean_mean_mm", rb.clean_mm.empty() ? NAN : std::accumulate(rb.clean_mm.begin(), rb.clean_mm.end(), 0.0) / static_cast<double>(rb.clean_mm.size()), 2) << " |\n";
+  md << "| clean frames changed, 99th percentile mm | " << N("robust.clean_p99_mm", percentile(rb.clean_mm, 0.99), 1) << " |\n";
+  md << "| clean frames changed, max mm | " << N("robust.clean_max_mm", rb.clean_mm.empty() ? NAN : *std::max_element(rb.clean_mm.begin(), rb.clean_mm.end()), 1) << " |\n";
+  md << "| far frames with a flagged joint % | " << N("robust.far_flagged_pct", share(rb.far_flagged, rb.far_frames), 2) << " (of "
+     << N.count("robust.far_frames", rb.far_frames) << ") |\n";
+  md << "| release after a fault, median s | " << N("robust.release_median_s", rb.release_s.empty() ? NAN : percentile(rb.release_s, 0.5), 3) << " |\n";
+  md << "| release after a fault, 95th percentile s | " << N("robust.release_p95_s", rb.release_s.empty() ? NAN : percentile(rb.release_s, 0.95), 3) << " |\n";
+  md << "| release after a fault, max s | " << N("robust.release_max_s", rb.release_s.empty() ? NAN : *std::max_element(rb.release_s.begin(), rb.release_s.end()), 3)
+     << " (" << N.count("robust.release_events", static_cast<long long>(rb.release_s.size())) << " events, "
+     << N.count("robust.release_censored", rb.release_censored) << " censored) |\n";
+  md << "| clips worse than their input on faulty frames | " << N.count("robust.clips_worse", rb.clips_worse) << " of "
+     << N.count("robust.clips_with_faults", rb.clips_with_faults) << " (worst " << N("robust.worst_ratio", rb.worst_ratio, 2) << " x raw, "
+     << (rb.worst_clip.empty() ? "-" : rb.worst_clip) << ") |\n";
+  md << "| detection precision / recall % | " << N("robust.precision_pct", share(d.tp, d.tp + d.fp), 1) << " / "
+     << N("robust.recall_pct", share(d.tp, d.tp + d.fn), 1) << " |\n\n";
+  md << "| fault type | events | release median s | 95th percentile s | max s |\n|---|---:|---:|---:|---:|\n";
+  for (int k = 0; k < kTypes; ++k) {
+    const std::vector<double>& v = rb.release_type_s[static_cast<std::size_t>(k)];
+    if (v.empty()) continue;
+    const std::string key = "robust.release." + type_name(k);
+    md << "| " << type_name(k) << " | " << N.count(key + ".events", static_cast<long long>(v.size())) << " | " << N(key + ".median_s", percentile(v, 0.5), 3)
+       << " | " << N(key + ".p95_s", percentile(v, 0.95), 3) << " | " << N(key + ".max_s", *std::max_element(v.begin(), v.end()), 3) << " |\n";
+  }
+  md << "\n";
+}
+
 Report write_report(const Options& o, const Context& cx, const Results& r, const KinectPart* kinect, double wall_s,
                     const fs::path& out_dir) {
   Numbers N;
@@ -1237,8 +1365,9 @@ Report write_report(const Options& o, const Context& cx, const Results& r, const
 
   // --- protocol and data
   md << "## Protocol\n\n";
-  md << "Leave-one-subject-out: for every held-out subject the database holds all other subjects' clips (30 fps, mirrored); "
-        "the input is the held-out subject's clips at 30 fps, frame 0 (T-pose) dropped, with injected faults. "
+  md << "Leave-one-subject-out: for every held-out subject the database holds all other subjects' clips (" << Numbers::fmt(o.rate_hz, 0)
+     << " fps, mirrored); the input is the held-out subject's clips at " << Numbers::fmt(o.rate_hz, 0)
+     << " fps, the conversion's T-pose and blend frames dropped, with injected faults. "
         "Position error = mean over the joints with data of |FK(output) - FK(truth)|, root translation excluded. "
         "A frame is faulty when any joint is corrupted (missing, or more than "
      << Numbers::fmt(o.faults.corrupt_threshold_rad * kRadToDeg, 0) << " degrees from the truth).\n\n";
@@ -1607,6 +1736,8 @@ Report write_report(const Options& o, const Context& cx, const Results& r, const
   md << "\nOverall: " << (all_pass ? "all acceptance checks pass." : "NOT all acceptance checks pass (see the FAIL lines).") << "\n\n";
   N.count("acceptance.all_pass", all_pass ? 1 : 0);
 
+  write_robustness(o, r, N, md);
+
   // --- timing
   md << "## Timing (not deterministic)\n\n";
   md << "Mean time per frame of each method's per-frame step on this machine (single thread), microseconds.\n\n| method | us/frame |\n|---|---:|\n";
@@ -1624,11 +1755,14 @@ Report write_report(const Options& o, const Context& cx, const Results& r, const
 int run(const Options& o) {
   const auto start = Clock::now();
   fs::create_directories(o.out);
-  std::vector<Clip> cmu = load_cmu_clips(o.data);
+  std::vector<Clip> cmu = load_cmu_clips(o.data, o.rate_hz);
   std::vector<Clip> kinect_clips;
   const bool kinect_layout = o.layout == "kinect_v2";
   if (kinect_layout || o.kinect_part) kinect_clips = retarget_clips(cmu, layouts::kinect_v2());
   const std::vector<Clip>& clips = kinect_layout ? kinect_clips : cmu;
+  // The real Kinect v2 recordings run at 30 fps: their database too, whatever --rate says.
+  std::vector<Clip> kinect_30;
+  if (o.kinect_part && o.rate_hz != 30.0) kinect_30 = retarget_clips(load_cmu_clips(o.data, 30.0), layouts::kinect_v2());
   const Context cx(clips.front().truth.skeleton, o);
   if (!o.quiet)
     std::fprintf(stderr, "[posegraft-eval] %zu clips from %s, skeleton %s (%d joints), %.1f s to load\n", clips.size(), o.data.c_str(),
@@ -1638,7 +1772,7 @@ int run(const Options& o) {
   std::unique_ptr<KinectPart> kinect;
   if (o.kinect_part) {
     const auto t0 = Clock::now();
-    kinect = std::make_unique<KinectPart>(run_kinect(o, kinect_clips));
+    kinect = std::make_unique<KinectPart>(run_kinect(o, kinect_30.empty() ? kinect_clips : kinect_30));
     if (!o.quiet) std::fprintf(stderr, "[posegraft-eval] Kinect v2 recordings: %zu, %.1f s\n", kinect->recordings.size(), seconds_since(t0));
   }
   const fs::path out_dir(o.out);
@@ -1648,6 +1782,20 @@ int run(const Options& o) {
   if (!o.trace_clip.empty()) {
     if (results->trace.empty()) throw Error(o.trace_clip, 0, "--trace: no such clip among the held-out clips evaluated");
     write_file(out_dir / ("trace_" + o.trace_clip + ".tsv"), results->trace);
+  }
+  if (!o.quiet) {
+    const Robustness& rb = results->robust;
+    const DetectionStats& d = results->detection[kOurs];
+    const MethodStats& ours = results->methods[kOurs];
+    std::fprintf(stderr,
+                 "[posegraft-eval] %.0f Hz: faulty %.2f mm (raw %.2f); clean mean %.2f p99 %.1f max %.1f mm; far flagged %.2f %%; "
+                 "release median %.3f p95 %.3f max %.3f s (%lld censored); clips worse %d/%d; precision %.1f recall %.1f %%\n",
+                 o.rate_hz, 1000.0 * ratio(ours.faulty_sum, ours.faulty_n),
+                 1000.0 * ratio(results->methods[kRaw].faulty_sum, results->methods[kRaw].faulty_n), 1000.0 * ratio(ours.clean_sum, ours.clean_n),
+                 percentile(rb.clean_mm, 0.99), rb.clean_mm.empty() ? 0.0 : *std::max_element(rb.clean_mm.begin(), rb.clean_mm.end()),
+                 share(rb.far_flagged, rb.far_frames), percentile(rb.release_s, 0.5), percentile(rb.release_s, 0.95),
+                 rb.release_s.empty() ? 0.0 : *std::max_element(rb.release_s.begin(), rb.release_s.end()), rb.release_censored, rb.clips_worse,
+                 rb.clips_with_faults, share(d.tp, d.tp + d.fp), share(d.tp, d.tp + d.fn));
   }
   if (!o.quiet) std::fprintf(stderr, "[posegraft-eval] wrote %s (%.1f s)\n", (out_dir / "report.md").string().c_str(), seconds_since(start));
   return 0;

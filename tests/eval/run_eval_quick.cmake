@@ -36,7 +36,7 @@ endforeach()
 file(READ ${dir}/report.md report)
 foreach(text
     "## Protocol" "## Data" "## Results" "## Error per fault type" "## Per held-out subject" "## Detection"
-    "## Error over time" "## Figure-2 strips" "## Real Kinect v2 recordings" "## Acceptance" "## Timing (not deterministic)"
+    "## Error over time" "## Figure-2 strips" "## Do no harm (posegraft, at 30 Hz)" "## Real Kinect v2 recordings" "## Acceptance" "## Timing (not deterministic)"
     "| raw input |" "| hold last tracked |" "| Kinect SDK Holt filter |" "| One Euro filter |"
     "| full-pose nearest neighbour |" "| **posegraft** |" "| posegraft, beta = 0 |"
     "| posegraft without sensor cue |" "| posegraft without continuity cue |"
@@ -56,21 +56,26 @@ if(NOT lines_a STREQUAL lines_b)
   message(FATAL_ERROR "numbers.tsv differs between two runs with the same options: the evaluation is not deterministic")
 endif()
 file(READ ${WORK}/a/numbers.tsv numbers)
-foreach(key frames faulty_frames raw.faulty_mm ours.faulty_mm ours.clean_mm ours.recall_pct holt.faulty_mm one_euro.faulty_mm
-            nearest_pose.faulty_mm kinect.Ges01_wavehand.csv.dev_ours_mm)
-  string(REGEX MATCH "(^|\n)${key}\t([^\n]*)" m "${numbers}")
-  if(NOT m)
-    message(FATAL_ERROR "numbers.tsv lacks ${key}")
+# Every key present with a finite number, and some faults injected.
+function(check_numbers what numbers)
+  foreach(key ${ARGN})
+    string(REGEX MATCH "(^|\n)${key}\t([^\n]*)" m "${numbers}")
+    if(NOT m)
+      message(FATAL_ERROR "${what}: numbers.tsv lacks ${key}")
+    endif()
+    set(v "${CMAKE_MATCH_2}")
+    if(NOT v MATCHES "^[0-9]+(\\.[0-9]+)?$")
+      message(FATAL_ERROR "${what}: numbers.tsv: ${key} = '${v}' is not a finite number")
+    endif()
+  endforeach()
+  string(REGEX MATCH "(^|\n)faulty_frames\t([0-9]+)" m "${numbers}")
+  if(CMAKE_MATCH_2 EQUAL 0)
+    message(FATAL_ERROR "${what}: the quick evaluation injected no faults")
   endif()
-  set(v "${CMAKE_MATCH_2}")
-  if(NOT v MATCHES "^[0-9]+(\\.[0-9]+)?$")
-    message(FATAL_ERROR "numbers.tsv: ${key} = '${v}' is not a finite number")
-  endif()
-endforeach()
-string(REGEX MATCH "(^|\n)faulty_frames\t([0-9]+)" m "${numbers}")
-if(CMAKE_MATCH_2 EQUAL 0)
-  message(FATAL_ERROR "the quick evaluation injected no faults")
-endif()
+endfunction()
+check_numbers("--quick" "${numbers}" frames faulty_frames raw.faulty_mm ours.faulty_mm robust.clean_mean_mm robust.clean_max_mm
+              robust.far_flagged_pct robust.release_p95_s robust.clips_worse robust.precision_pct ours.clean_mm ours.recall_pct
+              holt.faulty_mm one_euro.faulty_mm nearest_pose.faulty_mm kinect.Ges01_wavehand.csv.dev_ours_mm)
 
 # The report without its timing section is the same in both runs too (the command
 # line names the output folder, so it is left out).
@@ -89,4 +94,19 @@ endforeach()
 if(NOT stripped_a STREQUAL stripped_b)
   message(FATAL_ERROR "report.md (without timings) differs between two runs")
 endif()
-message(STATUS "posegraft-eval --quick: report complete and deterministic")
+
+# Another rate and long faults: the do-no-harm figures at 120 Hz with faults of 3-5 s.
+execute_process(
+  COMMAND ${EVAL} --quick --quiet --no-kinect --rate 120 --min-duration 3 --max-duration 5 --data ${DATA}/cmu --out ${WORK}/rate120
+  RESULT_VARIABLE rc ERROR_VARIABLE err OUTPUT_VARIABLE out)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "posegraft-eval --quick --rate 120 failed with ${rc}:\n${err}${out}")
+endif()
+file(READ ${WORK}/rate120/report.md report120)
+string(FIND "${report120}" "## Do no harm (posegraft, at 120 Hz)" pos)
+if(pos EQUAL -1)
+  message(FATAL_ERROR "the 120 Hz report lacks its do-no-harm section")
+endif()
+file(READ ${WORK}/rate120/numbers.tsv numbers120)
+check_numbers("--quick --rate 120" "${numbers120}" faulty_frames robust.clean_mean_mm robust.release_p95_s robust.release_events)
+message(STATUS "posegraft-eval --quick: report complete and deterministic; 120 Hz with long faults complete")
