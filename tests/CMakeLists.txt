@@ -42,7 +42,7 @@ posegraft_test_tool(posegraft-confidence-sweep tools/confidence_sweep.cpp)
 add_test(NAME confidence_sweep_sample COMMAND posegraft-confidence-sweep --data ${POSEGRAFT_SAMPLE_DATA_DIR}/cmu jump_latch_max_s 0.3)
 set_tests_properties(confidence_sweep_sample PROPERTIES
   PASS_REGULAR_EXPRESSION "^clean [0-9.]+ %, [0-9]+ of 17 files above 0.5 %:.* \\| recall 0\\.9[0-9]+: dropout 1\\.000")
-add_test(NAME confidence_sweep_bad_setting COMMAND posegraft-confidence-sweep frozen_frames many)
+add_test(NAME confidence_sweep_bad_setting COMMAND posegraft-confidence-sweep frozen_s many)
 set_tests_properties(confidence_sweep_bad_setting PROPERTIES WILL_FAIL TRUE)
 
 # The pipeline test's pooled-faults figure for any seed base and number of draws (not a

@@ -386,15 +386,14 @@ TEST_CASE("Sensor: inferred lowers confidence (configurable); a sensor confidenc
   CHECK(run(lenient, frames)[3].label[static_cast<std::size_t>(el)] == Label::confident);
 }
 
-TEST_CASE("Continuity is divided by the real time step; gaps are not judged", "[confidence][continuity]") {
+TEST_CASE("Continuity is divided by the real time over its baseline; gaps are not judged", "[confidence][continuity]") {
   const Skeleton s = layouts::kinect_v2();
   const int el = s.index_of("ElbowLeft");
   const glm::vec3 h = LimitTable::defaults_for(s).limit(el).reference;
   const ConfidenceConfig cfg;
   JointConfidence<> jc(s, LimitTable::defaults_for(s), cfg);
-  const float step = 30.f * kDeg;
-  auto sequence = [&](double dt_last) {
-    // still at 30 fps, then one 30-degree step taking dt_last seconds
+  auto sequence = [&](double dt_last, float step) {
+    // still at 30 fps, then one step taking dt_last seconds
     std::vector<Frame> frames(6, Frame(s.joint_count()));
     for (std::size_t t = 0; t < frames.size(); ++t) {
       frames[t].time_s = t < 5 ? static_cast<double>(t) / 30.0 : 4.0 / 30.0 + dt_last;
@@ -402,23 +401,29 @@ TEST_CASE("Continuity is divided by the real time step; gaps are not judged", "[
     }
     return run(jc, frames).back();
   };
-  // the score from the documented formula: speed w = step / dt, acceleration from rest
-  // a = w / ((dt + 1/30) / 2); the speed term counts when a >= speed_accel_min_rad_s2
-  auto expected = [&](double dt) {
-    const double w = step / dt, a = w / (0.5 * (dt + 1.0 / 30.0));
+  // the score from the documented formula: the baseline is the newest frame at least
+  // continuity_baseline_s (1/30 s) back, so a step shorter than that is measured from the
+  // frame before it; speed w = step / span, acceleration from rest a = w / ((span + 1/30) / 2);
+  // the speed term counts when a >= speed_accel_min_rad_s2
+  auto expected = [&](double dt, float step) {
+    const double span = dt >= cfg.continuity_baseline_s * (1.0 - 1e-3) ? dt : dt + 1.0 / 30.0;
+    const double w = step / span, a = w / (0.5 * (span + 1.0 / 30.0));
     double score = a / cfg.accel_max_rad_s2;
     if (a >= cfg.speed_accel_min_rad_s2) score = std::max(score, w / cfg.speed_max_rad_s);
     return static_cast<float>(score);
   };
-  for (double dt : {1.0 / 30.0, 1.0 / 120.0, 3.0 / 30.0, 1.0 / 60.0}) {
-    const ConfidenceLabels l = sequence(dt);
-    INFO("dt " << dt);
-    CHECK(l.continuity[static_cast<std::size_t>(el)] == Approx(expected(dt)).epsilon(0.01));
-    CHECK((l.label[static_cast<std::size_t>(el)] == Label::low) == (expected(dt) >= 1.f));
-  }
-  CHECK(sequence(1.0 / 120.0).decided_by[static_cast<std::size_t>(el)] == Cue::continuity);  // 62.8 rad/s
-  CHECK(sequence(1.0 / 30.0).label[static_cast<std::size_t>(el)] == Label::confident);       // 15.7 rad/s
-  const ConfidenceLabels gap = sequence(1.0);  // a one-second gap: not judged
+  for (float step : {30.f * kDeg, 90.f * kDeg})
+    for (double dt : {1.0 / 30.0, 1.0 / 120.0, 3.0 / 30.0, 1.0 / 60.0}) {
+      const ConfidenceLabels l = sequence(dt, step);
+      INFO("dt " << dt << ", step " << step / kDeg << " degrees");
+      CHECK(l.continuity[static_cast<std::size_t>(el)] == Approx(expected(dt, step)).epsilon(0.01));
+      CHECK((l.label[static_cast<std::size_t>(el)] == Label::low) == (expected(dt, step) >= 1.f));
+    }
+  CHECK(sequence(1.0 / 30.0, 90.f * kDeg).decided_by[static_cast<std::size_t>(el)] == Cue::continuity);  // 47 rad/s
+  CHECK(sequence(1.0 / 30.0, 30.f * kDeg).label[static_cast<std::size_t>(el)] == Label::confident);       // 15.7 rad/s
+  // 30 degrees in 1/120 s, measured over 1/30 + 1/120 s: 12.6 rad/s, motion a person makes
+  CHECK(sequence(1.0 / 120.0, 30.f * kDeg).label[static_cast<std::size_t>(el)] == Label::confident);
+  const ConfidenceLabels gap = sequence(1.0, 30.f * kDeg);  // a one-second gap: not judged
   CHECK(gap.continuity[static_cast<std::size_t>(el)] == 0.f);
   CHECK(gap.label[static_cast<std::size_t>(el)] == Label::confident);
 }
@@ -445,7 +450,9 @@ TEST_CASE("Hysteresis: a score hovering at a threshold does not flicker", "[conf
   CHECK(changes == 2);  // in once, out once
   CHECK(out[6].label[static_cast<std::size_t>(el)] == Label::low);
   CHECK(out[44].label[static_cast<std::size_t>(el)] == Label::low);
-  CHECK(out[static_cast<std::size_t>(45 + cfg.release_frames)].label[static_cast<std::size_t>(el)] == Label::confident);
+  // released after release_s of frames below the exit threshold (30 fps)
+  const auto release_frames = static_cast<std::size_t>(std::lround(cfg.release_s * 30.f));
+  CHECK(out[45 + release_frames].label[static_cast<std::size_t>(el)] == Label::confident);
 }
 
 TEST_CASE("Jitter: a joint shaking back and forth is low by continuity and noisy; a jump, a flip, a freeze are not noisy", "[confidence][continuity]") {
@@ -514,7 +521,7 @@ TEST_CASE("Frozen: a limb that stops while the body moves; a still scene is not 
       frames[t].pose.local_rotations[static_cast<std::size_t>(el)] = frames[29].pose.local_rotations[static_cast<std::size_t>(el)];
     JointConfidence<> jc(s, LimitTable::defaults_for(s));
     const std::vector<ConfidenceLabels> out = run(jc, frames);
-    const int k = ConfidenceConfig().frozen_frames;
+    const int k = static_cast<int>(std::lround(ConfidenceConfig().frozen_s * 30.f));  // frames at 30 fps
     // frames 29 .. 29 + k - 1 are k identical frames: frozen from the k-th
     CHECK(out[static_cast<std::size_t>(27 + k)].label[static_cast<std::size_t>(el)] == Label::confident);
     for (std::size_t t = static_cast<std::size_t>(28 + k); t < frames.size(); ++t) check_flagged(s, out[t], el, Cue::continuity);

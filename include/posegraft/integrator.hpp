@@ -94,6 +94,13 @@ struct IntegratorInput {
   /// fade_in_s (a replacement that is as current as the measurement, e.g. its own
   /// low-passed value). nullptr = every joint fades in over fade_in_s.
   const std::array<bool, kMaxJoints>* fade_in_fast = nullptr;
+  /// Optional, per joint: the fault was seen late (a jitter burst is recognised a few
+  /// frames into it), so the last trusted measurement is already part of it; on the first
+  /// untrusted frame the joint's held rotation becomes `onset_rotations`' (e.g. its
+  /// low-passed measurement), where its fade starts.
+  /// nullptr = every fade starts from the last trusted measurement.
+  const std::array<bool, kMaxJoints>* seen_late = nullptr;
+  const Pose* onset_rotations = nullptr;
 };
 
 template <class Limits = LimitTable, class Body = CapsuleBody>
@@ -130,6 +137,7 @@ class Integrator {
   std::array<bool, kMaxJoints> filtering_{};       // filter of joint j holds a value
   std::array<glm::quat, kMaxJoints> filtered_{};   // smoothed replacement per joint
   std::array<glm::quat, kMaxJoints> held_{};       // last valid source rotation per joint
+  std::array<bool, kMaxJoints> was_trusted_{};     // trusted(in, j) in the previous frame
   glm::vec3 held_root_m{0.f};
   float alpha_ = 1.f;                              // filter coefficient of this frame
   mutable GlobalPose fk_scratch_;
@@ -155,6 +163,7 @@ void Integrator<Limits, Body>::reset() noexcept {
   filtering_.fill(false);
   filtered_.fill(math::identity());
   held_.fill(math::identity());
+  was_trusted_.fill(false);
   held_root_m = glm::vec3(0.f);
 }
 
@@ -206,6 +215,9 @@ int Integrator<Limits, Body>::integrate(const IntegratorInput& in, Pose& out,
   bool any_replaced = false;
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
+    // the first untrusted frame of a fault seen late: hold its onset value instead
+    if (in.seen_late && in.onset_rotations && (*in.seen_late)[ju] && was_trusted_[ju] && !trusted(in, ju))
+      held_[ju] = in.onset_rotations->local_rotations[ju];
     const float target = (*in.replace)[ju] ? 1.f : 0.f;
     float& w = weight_[ju];
     if (!started_) {
@@ -266,6 +278,7 @@ int Integrator<Limits, Body>::integrate(const IntegratorInput& in, Pose& out,
     }
     // An untrusted joint fades in from its last trusted measurement, held fixed for the fade.
     if (trusted(in, ju)) held_[ju] = in.measured->local_rotations[ju];
+    was_trusted_[ju] = trusted(in, ju);
   }
   return used;
 }

@@ -5,16 +5,18 @@
 //   0. sensor      : state missing -> MISSING (always, whatever else holds); state
 //                    inferred -> low when ConfidenceConfig::inferred_is_low; a sensor
 //                    confidence below sensor_confidence_min -> low.
-//   1. continuity  : angular velocity and acceleration of j's LOCAL rotation, divided by
-//                    the real time step of the frames (sensor frames get dropped):
-//                        w_t = log(q_{t-1}^-1 q_t) / dt_t                 (rad/s, vector)
-//                        a_t = |w_t - w_{t-1}| / ((dt_t + dt_{t-1}) / 2)  (rad/s^2)
+//   1. continuity  : angular velocity and acceleration of j's LOCAL rotation over a
+//                    baseline b of at least continuity_baseline_s (the newest earlier
+//                    frame that far back; the previous frame at 30 fps), divided by the
+//                    real time between the frames (sensor frames get dropped):
+//                        w_t = log(q_b^-1 q_t) / (t - b)                  (rad/s, vector)
+//                        a_t = |w_t - w_b| / ((t - b + dt_b) / 2)         (rad/s^2)
 //                        score = max(a_t / accel_max,
 //                                    [a_t >= speed_accel_min] |w_t| / speed_max)  (ratio, >= 1 fires)
 //                    (a high speed counts when it was reached suddenly). Score 1 also for:
 //                    JITTER (two consecutive fast velocity reversals), FROZEN (a joint that
-//                    moved before repeats exactly the same rotation for `frozen_frames`
-//                    frames while the body moves), a FLIP (a single step of 120 degrees or
+//                    moved before repeats exactly the same rotation for `frozen_s`
+//                    while the body moves), a FLIP (a single step of 120 degrees or
 //                    more, held until the step back, or for jump_latch_max_s), and
 //                    optionally the speed of the measured joint position (m/s). A firing
 //                    continuity cue holds the joint low for `continuity_hold_s`. The step
@@ -43,7 +45,7 @@
 //
 // Hysteresis: range of motion and interference fire when their score exceeds the
 // `*_enter_*` threshold and release only after the score stayed below the `*_exit_*`
-// threshold for `release_frames` frames; continuity holds for `continuity_hold_s`.
+// threshold for `release_s`; continuity holds for `continuity_hold_s`.
 // `decided_by` names the first active cue in the order sensor, continuity,
 // range_of_motion, interference, hierarchy.
 //
@@ -77,6 +79,7 @@
 #include <string>
 #include <type_traits>
 #include <utility>
+#include <vector>
 
 namespace posegraft {
 
@@ -133,6 +136,12 @@ struct ConfidenceConfig {
   float sensor_confidence_min = 0.5f;
 
   // --- continuity -----------------------------------------------------------
+  /// Speed and acceleration are measured over a baseline of at least continuity_baseline_s
+  /// (the step to the newest earlier frame that far back, not the previous frame): the
+  /// thresholds below were calibrated at 30 fps, and at a higher rate a one-frame difference
+  /// turns the same sensor noise into 2x the speed and 4x the acceleration per doubling.
+  /// 1/30 s: the calibration's frame step, so 30 fps input is judged frame to frame as before.
+  double continuity_baseline_s = 1.0 / 30.0;
   /// Angular speed of a local rotation above which continuity fires (rad/s). Calibrated on
   /// the shared CMU clips at 30 fps (all joints with data, data defects aside): 99.99th
   /// percentile 35 rad/s, 99.999th 48.5 rad/s. 40 rad/s still catches a 90-degree jump
@@ -171,18 +180,19 @@ struct ConfidenceConfig {
   /// former 2 x jump_latch_max_s) against 2 s: docs/confidence.md, "Resumption".
   float flip_memory_s = 2.0f;
   /// Jitter test (a joint shaking while the tracker loses lock): a REVERSAL is a frame whose
-  /// angular velocity and the previous one both exceed jitter_speed_min_rad_s and point
-  /// more than 90 degrees apart; `jitter_reversals` consecutive reversals fire (score 1).
+  /// angular velocity and the one a baseline earlier both exceed jitter_speed_min_rad_s and
+  /// point more than 90 degrees apart; `jitter_reversals` consecutive reversals fire (score 1).
   /// Smooth motion reverses only through low speed, and a single fast reversal (a jab, a
   /// kick returning) is one reversal, not two. 0 disables.
   int jitter_reversals = 2;
   float jitter_speed_min_rad_s = 8.f;
   /// A joint that moved before and then repeats exactly the same rotation (geodesic step
-  /// below frozen_epsilon_rad) for this many frames, while some other joint of the frame
-  /// moves, is frozen; 0 disables. 6 frames (0.2 s at 30 fps). The shared CMU clips hold a
-  /// joint exactly for up to 20 frames where the capture solver filled a gap (03_02, 06_02);
-  /// those holds are flagged too (docs/confidence.md).
-  int frozen_frames = 6;
+  /// below frozen_epsilon_rad) in frames spanning this long (s; each frame counted with its
+  /// time step), while some other joint of the frame moves, is frozen; 0 disables. 0.2 s
+  /// (6 frames at 30 fps). The shared CMU clips hold a joint exactly for up to 20 frames at
+  /// 30 fps where the capture solver filled a gap (03_02, 06_02); those holds are flagged
+  /// too (docs/confidence.md).
+  float frozen_s = 0.2f;
   float frozen_epsilon_rad = 1e-6f;
   /// Resumption (on by default): the step that ends a fault the cue has seen -- the step
   /// out of a frozen run, the step that undoes a recorded flip (also after the latch
@@ -251,8 +261,10 @@ struct ConfidenceConfig {
   bool interference_enabled = true;
 
   // --- hysteresis, hierarchy, joints -------------------------------------------
-  /// Frames a cue's score must stay below its exit threshold before the joint is released.
-  int release_frames = 3;
+  /// How long (s; each frame counted with its time step) a cue's score must stay below its
+  /// exit threshold before the joint is released, and the shortest continuity flag: no
+  /// flicker. 0.1 s (3 frames at 30 fps).
+  float release_s = 0.1f;
   /// Children of a low or missing joint become low (the paper's rule 4).
   bool propagate_to_children = true;
   /// Also propagate from the root joint (off: the root rotation is the body's heading).
@@ -282,6 +294,51 @@ struct ConfidenceConfig {
 /// True for CMU-style joints that carry no captured data (fingers, thumbs, eyes).
 bool is_dataless_joint_name(const std::string& name) noexcept;
 
+namespace detail_confidence {
+/// The recent frames' rotations and velocities per joint, newest last: the continuity
+/// cue's baseline (ConfidenceConfig::continuity_baseline_s). Allocated once at setup.
+struct MotionRing {
+  /// 40 frames: a 1/30 s baseline up to 1.2 kHz; beyond, the oldest frame serves.
+  static constexpr int kFrames = 40;
+  struct Joint {
+    glm::quat rotation{1.f, 0.f, 0.f, 0.f};
+    glm::vec3 velocity{0.f};  ///< rad/s over the baseline that ended at this frame
+    float dt_s = 0.f;         ///< that baseline's length
+    int reversals = 0;        ///< consecutive velocity reversals (the jitter test)
+    double path_rad = 0.0;    ///< the single-frame steps summed since the chain started
+    bool has_velocity = false;
+  };
+  std::vector<Joint> joints;  // kFrames x kMaxJoints
+  std::array<double, kFrames> time_s{};
+  std::array<long long, kFrames> seq{};
+  int count = 0, head = 0;
+  long long next_seq = 0;
+
+  void setup() { joints.assign(static_cast<std::size_t>(kFrames) * kMaxJoints, Joint{}); }
+  void clear() noexcept { count = 0, head = 0, next_seq = 0; }
+  Joint& at(int slot, int joint) noexcept { return joints[static_cast<std::size_t>(slot) * kMaxJoints + static_cast<std::size_t>(joint)]; }
+  /// The slot of the newest frame at least `baseline_s` before `now` (the oldest held frame
+  /// when the ring is full and none is that old); -1 when there is none yet.
+  int base(double now, double baseline_s) const noexcept {
+    for (int k = 0; k < count; ++k) {
+      const int slot = (head - 1 - k + kFrames) % kFrames;
+      const double d = now - time_s[static_cast<std::size_t>(slot)];
+      if (d < 0.0) return -1;  // the clock went back
+      if (d >= baseline_s * (1.0 - 1e-3) || (k == kFrames - 1)) return slot;
+    }
+    return -1;
+  }
+  /// Adds a frame: its time and the entries of its first n joints.
+  void push(double now, const std::array<Joint, kMaxJoints>& entries, int n) noexcept {
+    time_s[static_cast<std::size_t>(head)] = now;
+    seq[static_cast<std::size_t>(head)] = next_seq++;
+    for (int j = 0; j < n; ++j) at(head, j) = entries[static_cast<std::size_t>(j)];
+    head = (head + 1) % kFrames;
+    count = std::min(count + 1, kFrames);
+  }
+};
+}  // namespace detail_confidence
+
 template <class Limits = LimitTable>
 class JointConfidence {
  public:
@@ -302,7 +359,14 @@ class JointConfidence {
   bool evaluated(int joint) const noexcept { return evaluated_[static_cast<std::size_t>(joint)]; }
 
  private:
+  /// Rounding allowance of summed time steps (s): 3 steps of 1/30 s reach 0.1 s.
+  static constexpr float kTimeSlack = 1e-4f;
   void setup();
+  /// The continuity cue of joint j with rotation q (pass 1): its score, the ring entry of
+  /// this frame, and the frozen / moving bookkeeping. `base` is the baseline's ring slot
+  /// (-1 none), `frame_dt` this frame's time step, judged when `judge_time`.
+  float continuity(int j, const glm::quat& q, double now, double frame_dt, bool judge_time, int base,
+                   detail_confidence::MotionRing::Joint& entry, bool& any_moving) noexcept;
 
   Skeleton skeleton_;
   Limits limits_;
@@ -314,11 +378,13 @@ class JointConfidence {
   // history
   bool have_time_ = false;
   double prev_time_s_ = 0.0;
-  double prev_dt_s_ = 0.0;
   std::array<bool, kMaxJoints> have_prev_{};
-  std::array<bool, kMaxJoints> have_velocity_{};
   std::array<glm::quat, kMaxJoints> prev_rotation_{};
-  std::array<int, kMaxJoints> reversals_{};
+  detail_confidence::MotionRing ring_;  ///< the recent frames: continuity's baseline
+  std::array<detail_confidence::MotionRing::Joint, kMaxJoints> entries_{};  ///< this frame's, pushed after pass 1
+  /// Per joint the ring sequence number where its derivative chain starts (a restart:
+  /// the first frame, after missing, a gap or a resumption); older entries are not its.
+  std::array<long long, kMaxJoints> chain_seq_{};
   std::array<float, kMaxJoints> latch_step_rad_{};  ///< size of the flip being held (0 = none)
   std::array<double, kMaxJoints> latch_until_s_{};
   std::array<glm::quat, kMaxJoints> latch_from_{};  ///< rotation before the flip
@@ -327,13 +393,12 @@ class JointConfidence {
   std::array<double, kMaxJoints> flip_until_s_{};   ///< the record is forgotten then
   std::array<bool, kMaxJoints> frozen_active_{};    ///< the frozen rule fired in the previous frame
   std::array<bool, kMaxJoints> oscillating_{};      ///< the jitter test fired during this continuity run
-  std::array<int, kMaxJoints> continuity_run_{};    ///< consecutive frames low by continuity
+  std::array<float, kMaxJoints> continuity_run_s_{};  ///< how long (s) the joint has been low by continuity
   std::array<bool, kMaxJoints> resumed_{};          ///< this frame's step was a resumption
-  std::array<glm::vec3, kMaxJoints> prev_velocity_{};
   std::array<bool, kMaxJoints> have_prev_position_{};
   std::array<glm::vec3, kMaxJoints> prev_position_{};
   std::array<bool, kMaxJoints> ever_moved_{};
-  std::array<int, kMaxJoints> still_frames_{};
+  std::array<float, kMaxJoints> still_s_{};  ///< how long (s) the joint has repeated its rotation exactly
   std::array<double, kMaxJoints> continuity_until_s_{};
   std::array<bool, kMaxJoints> range_active_{};
   // The convention gate (range_of_motion_convention_gated): first evaluated time, frames
@@ -342,9 +407,9 @@ class JointConfidence {
   std::array<int, kMaxJoints> convention_frames_{};
   std::array<int, kMaxJoints> convention_out_{};
   std::array<bool, kMaxJoints> convention_found_{};
-  std::array<int, kMaxJoints> range_calm_{};
+  std::array<float, kMaxJoints> range_calm_s_{};
   std::array<bool, kMaxJoints> interference_active_{};
-  std::array<int, kMaxJoints> interference_calm_{};
+  std::array<float, kMaxJoints> interference_calm_s_{};
   // scratch
   GlobalPose global_;
   std::array<Contact, kMaxContacts> contacts_{};
@@ -459,6 +524,7 @@ void JointConfidence<Limits>::setup() {
   orients_limb_.fill(false);
   for (int i = 0; i < body_.capsule_count(); ++i)
     if (!body_.is_trunk(i)) orients_limb_[static_cast<std::size_t>(body_.capsule(i).owner)] = true;
+  ring_.setup();
   reset();
 }
 
@@ -466,29 +532,134 @@ template <class Limits>
 void JointConfidence<Limits>::reset() noexcept {
   have_time_ = false;
   prev_time_s_ = 0.0;
-  prev_dt_s_ = 0.0;
   have_prev_.fill(false);
-  have_velocity_.fill(false);
+  ring_.clear();
+  chain_seq_.fill(0);
   have_prev_position_.fill(false);
-  reversals_.fill(0);
   latch_step_rad_.fill(0.f);
   latch_until_s_.fill(-1e300);
   flip_rad_.fill(0.f);
   frozen_active_.fill(false);
   oscillating_.fill(false);
-  continuity_run_.fill(0);
+  continuity_run_s_.fill(0.f);
   resumed_.fill(false);
   ever_moved_.fill(false);
-  still_frames_.fill(0);
+  still_s_.fill(0.f);
   continuity_until_s_.fill(-1e300);
   range_active_.fill(false);
   convention_since_s_.fill(0.0);
   convention_frames_.fill(0);
   convention_out_.fill(0);
   convention_found_.fill(false);
-  range_calm_.fill(0);
+  range_calm_s_.fill(0.f);
   interference_active_.fill(false);
-  interference_calm_.fill(0);
+  interference_calm_s_.fill(0.f);
+}
+
+template <class Limits>
+float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now, double dt, bool judge_time, int base,
+                                          detail_confidence::MotionRing::Joint& entry, bool& any_moving) noexcept {
+  const ConfidenceConfig& c = config_;
+  const auto ju = static_cast<std::size_t>(j);
+  entry = detail_confidence::MotionRing::Joint{};
+  entry.rotation = q;
+  if (!have_prev_[ju] || !judge_time) {  // the first frame, after missing, or a gap: restart the chain
+    chain_seq_[ju] = ring_.next_seq;
+    return 0.f;
+  }
+  const detail_confidence::MotionRing::Joint& prev = ring_.at((ring_.head - 1 + detail_confidence::MotionRing::kFrames) % detail_confidence::MotionRing::kFrames, j);
+  // The single-frame step: flips, resumptions and frozen runs are events between two frames.
+  const glm::quat d = glm::conjugate(prev_rotation_[ju]) * q;  // this frame's step, in the bone's frame
+  const float step = glm::length(detail_confidence::rotation_vector(d));
+  const float scale = c.continuity_scale[ju] > 0.f ? c.continuity_scale[ju] : 1.f;
+  float cont = 0.f;
+  // RESUMPTION: the step that ends a fault the cue has already seen is the tracker coming
+  // back, not a new jump -- (a) the step out of a frozen run (the stale value is replaced by
+  // the current one), (b) the step that undoes a recorded flip (its composition with the
+  // flip's step is within half the flip of no rotation; checked also after the latch
+  // expired, so the undo of a long flip is not a new flip). Such a step does not fire, ends
+  // any hold, and restarts the derivative chain (the velocity across the step is the
+  // fault's, not the motion's).
+  bool& resumed = resumed_[ju];
+  resumed = c.resume_after_faults && step >= c.frozen_epsilon_rad && frozen_active_[ju];
+  if (flip_rad_[ju] > 0.f && now >= flip_until_s_[ju]) flip_rad_[ju] = 0.f;
+  if (c.resume_after_faults && flip_rad_[ju] > 0.f && step >= 0.5f * flip_rad_[ju] && math::angle(d * flip_step_[ju]) < 0.5f * flip_rad_[ju]) {
+    resumed = true;
+    flip_rad_[ju] = 0.f;
+  }
+  if (resumed) {
+    latch_step_rad_[ju] = 0.f;
+    chain_seq_[ju] = ring_.next_seq;
+  } else {
+    entry.path_rad = prev.path_rad + static_cast<double>(step);
+    // Speed and acceleration over the baseline (the frame continuity_baseline_s back, if
+    // it belongs to this joint's chain).
+    const detail_confidence::MotionRing::Joint* b =
+        base >= 0 && ring_.seq[static_cast<std::size_t>(base)] >= chain_seq_[ju] ? &ring_.at(base, j) : nullptr;
+    const double span = b ? now - ring_.time_s[static_cast<std::size_t>(base)] : 0.0;
+    if (b && span >= c.min_dt_s && span <= c.max_dt_s) {
+      const glm::vec3 w = detail_confidence::rotation_vector(glm::conjugate(b->rotation) * q) / static_cast<float>(span);
+      const float speed = glm::length(w);
+      cont = b->has_velocity ? 0.f : speed / (c.speed_max_rad_s * scale);
+      if (b->has_velocity) {
+        const double mean_dt = 0.5 * (span + static_cast<double>(b->dt_s));
+        const glm::vec3& w0 = b->velocity;
+        const float accel = glm::length(w - w0) / static_cast<float>(mean_dt);
+        cont = std::max(cont, accel / (c.accel_max_rad_s2 * scale));
+        // a high speed counts when it was reached suddenly (a jump), not when a fast
+        // swing got there smoothly (dance, kicks)
+        if (accel >= c.speed_accel_min_rad_s2 * scale) cont = std::max(cont, speed / (c.speed_max_rad_s * scale));
+        const float vmin = c.jitter_speed_min_rad_s * scale;
+        const bool reversal = speed > vmin && glm::length(w0) > vmin && glm::dot(w, w0) < 0.f;
+        entry.reversals = reversal ? b->reversals + 1 : 0;
+        if (c.jitter_reversals > 0 && entry.reversals >= c.jitter_reversals) {
+          cont = std::max(cont, 1.f);
+          oscillating_[ju] = true;
+        }
+      }
+      // back and forth within the baseline (several frames of it at high rates): the path
+      // of the single-frame steps beyond the net rotation, as a speed. Smooth motion goes
+      // one way within 1/30 s (excess ~ 0; at 30 fps the baseline is one step, exactly 0),
+      // a tracker shaking at the frame rate goes back and forth.
+      const double excess = (entry.path_rad - b->path_rad - static_cast<double>(speed) * span) / span;
+      if (excess >= static_cast<double>(c.speed_max_rad_s * scale)) {
+        cont = std::max(cont, 1.f);
+        oscillating_[ju] = true;
+      }
+      entry.velocity = w;
+      entry.dt_s = static_cast<float>(span);
+      entry.has_velocity = true;
+    }
+    // flips: held until the step back (or the latch's time limit)
+    if (latch_step_rad_[ju] > 0.f &&
+        (step >= 0.5f * latch_step_rad_[ju] || now >= latch_until_s_[ju] || math::geodesic_angle(q, latch_from_[ju]) < 0.5f * latch_step_rad_[ju])) {
+      latch_step_rad_[ju] = 0.f;  // released (flipped back, or back where it was); this frame's step still counts
+    } else if (c.jump_latch_rad > 0.f && step >= c.jump_latch_rad) {
+      latch_step_rad_[ju] = step;
+      latch_from_[ju] = prev_rotation_[ju];
+      latch_until_s_[ju] = now + static_cast<double>(c.jump_latch_max_s);
+      flip_step_[ju] = d;
+      flip_rad_[ju] = step;
+      // The record outlives the latch (an undo after it still is an undo) but not for
+      // ever: state older than that must not change labels (a garbage step would otherwise
+      // turn some unrelated step seconds later into a "resumption";
+      // tests/test_pipeline_abuse.cpp checks recovery within 30 frames).
+      flip_until_s_[ju] = now + static_cast<double>(c.flip_memory_s);
+    }
+    if (latch_step_rad_[ju] > 0.f) cont = std::max(cont, 1.f);
+  }
+  // frozen: exact repeats after the joint has been seen moving (judged in evaluate, once
+  // the whole frame is known: a frame where nothing moves is a still scene)
+  if (step < c.frozen_epsilon_rad) {
+    still_s_[ju] += static_cast<float>(dt);
+  } else {
+    still_s_[ju] = 0.f;
+    if (step > 1e-4f) {
+      ever_moved_[ju] = true;
+      any_moving = true;
+    }
+  }
+  return cont;
 }
 
 template <class Limits>
@@ -515,6 +686,10 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
       }
   }
   const double now = frame.time_s;
+  // This frame's duration for the cues' time counters (hysteresis, frozen runs): its step,
+  // at most max_dt_s; nothing for the first frame or a clock that went back.
+  const double frame_dt = judge_time ? dt : have_time_ && dt > c.max_dt_s ? c.max_dt_s : 0.0;
+  const int base = ring_.base(now, c.continuity_baseline_s);
   bool any_moving = false;
 
   // --- pass 1: per-joint cues (sensor, continuity, range of motion) -----------------
@@ -536,15 +711,13 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
       out.label[ju] = Label::missing;
       out.decided_by[ju] = Cue::sensor;
       have_prev_[ju] = false;  // the value is meaningless: restart the history
-      have_velocity_[ju] = false;
       have_prev_position_[ju] = false;
-      reversals_[ju] = 0;
       latch_step_rad_[ju] = 0.f;
       flip_rad_[ju] = 0.f;
       frozen_active_[ju] = false;
       oscillating_[ju] = false;
-      continuity_run_[ju] = 0;
-      still_frames_[ju] = 0;
+      continuity_run_s_[ju] = 0.f;
+      still_s_[ju] = 0.f;
       range_active_[ju] = false;
       interference_active_[ju] = false;
       continue;
@@ -556,93 +729,10 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     // sensor
     bool sensor_low = (state == JointState::inferred && c.inferred_is_low) || (given >= 0.f && given < c.sensor_confidence_min);
 
-    // continuity
-    float cont = 0.f;
-    if (have_prev_[ju] && judge_time) {
-      const glm::quat d = glm::conjugate(prev_rotation_[ju]) * q;  // this frame's step, in the bone's frame
-      const glm::vec3 w = detail_confidence::rotation_vector(d) / static_cast<float>(dt);
-      const float speed = glm::length(w);
-      const float step = speed * static_cast<float>(dt);
-      const float scale = c.continuity_scale[ju] > 0.f ? c.continuity_scale[ju] : 1.f;
-      // RESUMPTION: the step that ends a fault the cue has already seen is the tracker
-      // coming back, not a new jump -- (a) the step out of a frozen run (the stale value
-      // is replaced by the current one), (b) the step that undoes a recorded flip (its
-      // composition with the flip's step is within half the flip of no rotation; checked
-      // also after the latch expired, so the undo of a long flip is not a new flip).
-      // Such a step does not fire, ends any hold, and restarts the derivative chain (the
-      // velocity across the step is the fault's, not the motion's).
-      bool& resumed = resumed_[ju];
-      resumed = c.resume_after_faults && step >= c.frozen_epsilon_rad && frozen_active_[ju];
-      if (flip_rad_[ju] > 0.f && now >= flip_until_s_[ju]) flip_rad_[ju] = 0.f;
-      if (c.resume_after_faults && flip_rad_[ju] > 0.f && step >= 0.5f * flip_rad_[ju] &&
-          math::angle(d * flip_step_[ju]) < 0.5f * flip_rad_[ju]) {
-        resumed = true;
-        flip_rad_[ju] = 0.f;
-      }
-      if (resumed) {
-        latch_step_rad_[ju] = 0.f;
-        reversals_[ju] = 0;
-        have_velocity_[ju] = false;
-      } else {
-        cont = have_velocity_[ju] ? 0.f : speed / (c.speed_max_rad_s * scale);
-        if (have_velocity_[ju]) {
-          const double mean_dt = 0.5 * (dt + prev_dt_s_);
-          const glm::vec3& w0 = prev_velocity_[ju];
-          const float accel = glm::length(w - w0) / static_cast<float>(mean_dt);
-          cont = std::max(cont, accel / (c.accel_max_rad_s2 * scale));
-          // a high speed counts when it was reached suddenly (a jump), not when a fast
-          // swing got there smoothly (dance, kicks)
-          if (accel >= c.speed_accel_min_rad_s2 * scale) cont = std::max(cont, speed / (c.speed_max_rad_s * scale));
-          const float vmin = c.jitter_speed_min_rad_s * scale;
-          const bool reversal = speed > vmin && glm::length(w0) > vmin && glm::dot(w, w0) < 0.f;
-          reversals_[ju] = reversal ? reversals_[ju] + 1 : 0;
-          if (c.jitter_reversals > 0 && reversals_[ju] >= c.jitter_reversals) {
-            cont = std::max(cont, 1.f);
-            oscillating_[ju] = true;
-          }
-        } else {
-          reversals_[ju] = 0;
-        }
-        prev_velocity_[ju] = w;
-        have_velocity_[ju] = true;
-        // flips: held until the step back (or the latch's time limit)
-        if (latch_step_rad_[ju] > 0.f &&
-            (step >= 0.5f * latch_step_rad_[ju] || now >= latch_until_s_[ju] ||
-             math::geodesic_angle(q, latch_from_[ju]) < 0.5f * latch_step_rad_[ju])) {
-          latch_step_rad_[ju] = 0.f;  // released (flipped back, or back where it was); this frame's step still counts
-        } else if (c.jump_latch_rad > 0.f && step >= c.jump_latch_rad) {
-          latch_step_rad_[ju] = step;
-          latch_from_[ju] = prev_rotation_[ju];
-          latch_until_s_[ju] = now + static_cast<double>(c.jump_latch_max_s);
-          flip_step_[ju] = d;
-          flip_rad_[ju] = step;
-          // The record outlives the latch (an undo after it still is an undo) but not
-          // for ever: state older than that must not change labels (a garbage step
-          // would otherwise turn some unrelated step seconds later into a "resumption";
-          // tests/test_pipeline_abuse.cpp checks recovery within 30 frames).
-          flip_until_s_[ju] = now + static_cast<double>(c.flip_memory_s);
-        }
-        if (latch_step_rad_[ju] > 0.f) cont = std::max(cont, 1.f);
-      }
-      // frozen: exact repeats after the joint has been seen moving (judged below, once
-      // the whole frame is known: a frame where nothing moves is a still scene)
-      if (step < c.frozen_epsilon_rad) {
-        ++still_frames_[ju];
-      } else {
-        still_frames_[ju] = 0;
-        if (step > 1e-4f) {
-          ever_moved_[ju] = true;
-          any_moving = true;
-        }
-      }
-      if (c.position_speed_max_m_s > 0.f && frame.has_positions) {
-        if (have_prev_position_[ju]) {
-          const float v = glm::length(frame.position_m[ju] - prev_position_[ju]) / static_cast<float>(dt);
-          cont = std::max(cont, v / c.position_speed_max_m_s);
-        }
-      }
-    } else if (have_prev_[ju] && !judge_time) {
-      have_velocity_[ju] = false;  // a gap: restart the derivative chain
+    float cont = continuity(j, q, now, dt, judge_time, base, entries_[ju], any_moving);
+    if (c.position_speed_max_m_s > 0.f && frame.has_positions && have_prev_[ju] && judge_time && have_prev_position_[ju]) {
+      const float v = glm::length(frame.position_m[ju] - prev_position_[ju]) / static_cast<float>(dt);
+      cont = std::max(cont, v / c.position_speed_max_m_s);
     }
     if (frame.has_positions) {
       prev_position_[ju] = frame.position_m[ju];
@@ -670,12 +760,13 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     out.range_of_motion[ju] = rom;
     if (rom > c.range_enter_rad) {
       range_active_[ju] = true;
-      range_calm_[ju] = 0;
+      range_calm_s_[ju] = 0.f;
     } else if (range_active_[ju]) {
       if (rom < c.range_exit_rad) {
-        if (++range_calm_[ju] >= c.release_frames) range_active_[ju] = false;
+        range_calm_s_[ju] += static_cast<float>(frame_dt);
+        if (range_calm_s_[ju] >= c.release_s - kTimeSlack) range_active_[ju] = false;
       } else {
-        range_calm_[ju] = 0;
+        range_calm_s_[ju] = 0.f;
       }
     }
 
@@ -686,20 +777,23 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     const auto ju = static_cast<std::size_t>(j);
     if (out.label[ju] == Label::missing || !evaluated_[ju]) continue;
     float& cont = out.continuity[ju];
-    frozen_active_[ju] = c.frozen_frames > 0 && any_moving && ever_moved_[ju] && still_frames_[ju] + 1 >= c.frozen_frames;
+    // the repeats span their steps plus this frame's own
+    frozen_active_[ju] = c.frozen_s > 0.f && any_moving && ever_moved_[ju] && still_s_[ju] > 0.f &&
+                         still_s_[ju] + static_cast<float>(frame_dt) >= c.frozen_s - kTimeSlack;
     if (frozen_active_[ju]) {
       cont = std::max(cont, 1.f);
       oscillating_[ju] = false;
     }
     if (!c.continuity_enabled) cont = 0.f;
     if (cont >= 1.f) continuity_until_s_[ju] = now + static_cast<double>(c.continuity_hold_s);
-    // a resumption ends the hold, but a low label lasts at least release_frames frames
-    // (no flicker, as for the other cues' hysteresis)
-    if (resumed_[ju] && continuity_run_[ju] >= c.release_frames) continuity_until_s_[ju] = -1e300;
+    // a resumption ends the hold, but a low label lasts at least release_s (no flicker, as
+    // for the other cues' hysteresis)
+    float& run = continuity_run_s_[ju];
+    if (resumed_[ju] && run >= c.release_s - kTimeSlack) continuity_until_s_[ju] = -1e300;
     resumed_[ju] = false;
-    const bool cont_fire = cont >= 1.f || now < continuity_until_s_[ju] - 1e-9 ||
-                           (continuity_run_[ju] > 0 && continuity_run_[ju] < c.release_frames);
-    continuity_run_[ju] = cont_fire ? continuity_run_[ju] + 1 : 0;
+    const bool cont_fire = cont >= 1.f || now < continuity_until_s_[ju] - 1e-9 || (run > 0.f && run < c.release_s - kTimeSlack);
+    // the first flagged frame counts with at least a nominal step, so a run always ends
+    run = cont_fire ? run + std::max(static_cast<float>(frame_dt), run > 0.f ? 0.f : kTimeSlack) : 0.f;
     if (!cont_fire || latch_step_rad_[ju] > 0.f) oscillating_[ju] = false;  // a flip leaves the motion: not noise around it
     if (sensor_low_[ju]) {
       out.label[ju] = Label::low;
@@ -713,7 +807,7 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
       out.decided_by[ju] = Cue::range_of_motion;
     }
   }
-  if (judge_time) prev_dt_s_ = dt;
+  ring_.push(now, entries_, n);
   prev_time_s_ = frame.time_s;
   have_time_ = true;
 
@@ -775,12 +869,13 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     out.interference[ju] = depth;
     if (depth > c.interference_enter_m) {
       interference_active_[ju] = true;
-      interference_calm_[ju] = 0;
+      interference_calm_s_[ju] = 0.f;
     } else if (interference_active_[ju]) {
       if (depth < c.interference_exit_m) {
-        if (++interference_calm_[ju] >= c.release_frames) interference_active_[ju] = false;
+        interference_calm_s_[ju] += static_cast<float>(frame_dt);
+        if (interference_calm_s_[ju] >= c.release_s - kTimeSlack) interference_active_[ju] = false;
       } else {
-        interference_calm_[ju] = 0;
+        interference_calm_s_[ju] = 0.f;
       }
     }
     if (interference_active_[ju] && out.label[ju] == Label::confident) {

@@ -312,12 +312,13 @@ class Pipeline {
   // query_input_): the low-passed value of a noisy joint, or the legs exchanged back.
   std::array<bool, kMaxJoints> own_{};
   std::array<bool, kMaxJoints> smoothed_own_{};  // own_ and the estimate is the low-passed measurement
+  std::array<bool, kMaxJoints> seen_late_{};     // noisy: a fade into its replacement starts from smoothed_
   // PipelineConfig::undo_leg_swap: the legs (setup) and the exchanged pose with its FK.
   LegPair legs_;
   Pose exchanged_;
   GlobalPose fk_measured_, fk_exchanged_;
   // PipelineConfig::history_frames: the stream's frames, and which joints were trusted in
-  // the previous frame (a joint turning low loses its trust in the last frozen_frames
+  // the previous frame (a joint turning low loses its trust in the last frozen_s
   // entries: the fault may have begun that long before it was seen).
   StreamHistory history_;
   StreamHistory::Mask was_trusted_;
@@ -496,10 +497,13 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
     clean_.state[0] = JointState::missing;
   }
 
-  // The low-passed measurement of every valid joint.
-  if (config_.noisy_smoothing_s > 0.f) {
+  // The low-passed measurement of every valid joint: a noisy joint's estimate, and where
+  // its fade starts (seen_late_). With noisy_smoothing_s = 0 (no estimate) the fade's
+  // start still needs one: the default time constant then.
+  {
+    const float tau = config_.noisy_smoothing_s > 0.f ? config_.noisy_smoothing_s : PipelineConfig{}.noisy_smoothing_s;
     const double dt = have_previous_ ? std::clamp(clean_.time_s - last_time_s_, 0.0, 0.1) : 0.0;
-    const float a = 1.f - std::exp(-static_cast<float>(dt) / config_.noisy_smoothing_s);
+    const float a = 1.f - std::exp(-static_cast<float>(dt) / tau);
     for (int j = 0; j < joint_count_; ++j) {
       const auto ju = static_cast<std::size_t>(j);
       glm::quat& m = smoothed_.local_rotations[ju];
@@ -596,6 +600,12 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   in.candidates = candidate_ptr_.data();
   in.candidate_count = candidate_count;
   in.fade_in_fast = &own_;
+  // A noisy joint has shaken for a few frames before the jitter test saw it (two
+  // reversals): when it turns low, its fade starts from its low-passed measurement.
+  for (int j = 0; j < joint_count_; ++j)
+    seen_late_[static_cast<std::size_t>(j)] = out_.labels.noisy[static_cast<std::size_t>(j)] && smoothed_valid_[static_cast<std::size_t>(j)];
+  in.seen_late = &seen_late_;
+  in.onset_rotations = &smoothed_;
   out_.candidate_used = integrator_.integrate(in, out_.pose, out_.replacement_weight);
   for (int j = 0; j < joint_count_; ++j) out_.replaced[static_cast<std::size_t>(j)] = out_.replacement_weight[static_cast<std::size_t>(j)] > 0.f;
   out_.match_count = result_.match_count;
@@ -681,7 +691,13 @@ void Pipeline<Components>::update_history() noexcept {
   }
   const StreamHistory::Mask turned = was_trusted_ & ~trusted;  // trusted last frame, not now
   was_trusted_ = trusted;
-  if (turned.any()) history_.distrust_since(frame_index_ - config_.confidence.frozen_frames, turned);
+  if (turned.any()) {
+    // the frames of the last frozen_s (at this frame's step; one at least)
+    const double dt = clean_.time_s - last_time_s_;
+    const double step = have_previous_ && dt > 1e-4 && dt <= config_.confidence.max_dt_s ? dt : 1.0 / 30.0;
+    const long long frames = std::max(1LL, static_cast<long long>(std::ceil(static_cast<double>(config_.confidence.frozen_s) / step - 1e-3)));
+    history_.distrust_since(frame_index_ - std::min(frames, static_cast<long long>(history_.capacity())), turned);
+  }
   if (trusted.any()) history_.push(clean_.pose, frame_index_, trusted);
   ++frame_index_;
 }

@@ -5,7 +5,7 @@
 //
 //   posegraft-confidence-sweep [--data DIR] [--seed N] [NAME VALUE]...
 //
-// NAME: jump_latch_max_s, flip_memory_s, frozen_frames, interference_enter_m (the exit threshold follows
+// NAME: jump_latch_max_s, flip_memory_s, frozen_s, interference_enter_m (the exit threshold follows
 // at 2/3, as in the defaults), continuity_hold_s, speed_max_rad_s, accel_max_rad_s2,
 // learn_margin_deg, learn_percentile. Prints one line: all files' false flags, the files
 // above 0.5 %, overall recall and recall per fault type.
@@ -23,7 +23,7 @@ namespace {
 [[noreturn]] void usage(const std::string& problem) {
   std::fprintf(stderr,
                "posegraft-confidence-sweep: %s\nusage: posegraft-confidence-sweep [--data DIR] [--seed N] [NAME VALUE]...\n"
-               "NAME: jump_latch_max_s flip_memory_s frozen_frames interference_enter_m continuity_hold_s speed_max_rad_s accel_max_rad_s2 "
+               "NAME: jump_latch_max_s flip_memory_s frozen_s interference_enter_m continuity_hold_s speed_max_rad_s accel_max_rad_s2 "
                "learn_margin_deg learn_percentile\n",
                problem.c_str());
   std::exit(2);
@@ -54,7 +54,7 @@ int main(int argc, char** argv) {
       const double v = number(name, text);
       if (name == "jump_latch_max_s") c.jump_latch_max_s = static_cast<float>(v);
       else if (name == "flip_memory_s") c.flip_memory_s = static_cast<float>(v);
-      else if (name == "frozen_frames") c.frozen_frames = static_cast<int>(v);
+      else if (name == "frozen_s") c.frozen_s = static_cast<float>(v);
       else if (name == "interference_enter_m") c.interference_enter_m = static_cast<float>(v), c.interference_exit_m = static_cast<float>(v * 2.0 / 3.0);
       else if (name == "continuity_hold_s") c.continuity_hold_s = static_cast<float>(v);
       else if (name == "speed_max_rad_s") c.speed_max_rad_s = static_cast<float>(v);
