@@ -733,6 +733,8 @@ struct SubjectInfo {
 /// Do-no-harm figures of posegraft (kOurs): what it does to motion that was fine.
 struct Robustness {
   std::vector<double> clean_mm;                 // per clean frame: output error (raw input = truth there)
+  double worst_clean_mm = 0, worst_clean_s = 0; // the worst clean frame, and where
+  std::string worst_clean_clip;
   long long far_frames = 0, far_flagged = 0;    // frames farther than --far-s from every fault; with a flagged joint
   std::vector<double> release_s;                // per event: data right again -> every joint of the event's limbs trusted
   std::array<std::vector<double>, kTypes> release_type_s;
@@ -950,7 +952,14 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
           if (m == kOurs) {
             for (int j = 0; j < s.joint_count(); ++j)
               ours_flagged[t][static_cast<std::size_t>(j)] = out->labels.evaluated[static_cast<std::size_t>(j)] && out->labels.label[static_cast<std::size_t>(j)] != Label::confident;
-            if (!ct.faulty[t]) r.robust.clean_mm.push_back(1000.0 * err);
+            if (!ct.faulty[t]) {
+              r.robust.clean_mm.push_back(1000.0 * err);
+              if (1000.0 * err > r.robust.worst_clean_mm) {
+                r.robust.worst_clean_mm = 1000.0 * err;
+                r.robust.worst_clean_s = frame.time_s;
+                r.robust.worst_clean_clip = clip->name;
+              }
+            }
           }
           if (m == kOurs && clip->name == o.trace_clip) {
             if (r.trace.empty()) r.trace = "frame\ttime_s\tevent\tcorrupted\traw_mm\tours_mm\tflagged (joint:cue)\treplaced\n";
@@ -1329,7 +1338,8 @@ void write_robustness(const Options& o, const Results& r, Numbers& N, std::ostri
   md << "| figure | value |\n|---|---:|\n";
   md << "| clean frames changed, mean mm | " << N("robust.clean_mean_mm", rb.clean_mm.empty() ? NAN : std::accumulate(rb.clean_mm.begin(), rb.clean_mm.end(), 0.0) / static_cast<double>(rb.clean_mm.size()), 2) << " |\n";
   md << "| clean frames changed, 99th percentile mm | " << N("robust.clean_p99_mm", percentile(rb.clean_mm, 0.99), 1) << " |\n";
-  md << "| clean frames changed, max mm | " << N("robust.clean_max_mm", rb.clean_mm.empty() ? NAN : *std::max_element(rb.clean_mm.begin(), rb.clean_mm.end()), 1) << " |\n";
+  md << "| clean frames changed, max mm | " << N("robust.clean_max_mm", rb.clean_mm.empty() ? NAN : rb.worst_clean_mm, 1) << " ("
+     << (rb.worst_clean_clip.empty() ? "-" : rb.worst_clean_clip + " at " + Numbers::fmt(rb.worst_clean_s, 2) + " s") << ") |\n";
   md << "| far frames with a flagged joint % | " << N("robust.far_flagged_pct", share(rb.far_flagged, rb.far_frames), 2) << " (of "
      << N.count("robust.far_frames", rb.far_frames) << ") |\n";
   md << "| release after a fault, median s | " << N("robust.release_median_s", rb.release_s.empty() ? NAN : percentile(rb.release_s, 0.5), 3) << " |\n";
@@ -1789,13 +1799,14 @@ int run(const Options& o) {
     const MethodStats& ours = results->methods[kOurs];
     std::fprintf(stderr,
                  "[posegraft-eval] %.0f Hz: faulty %.2f mm (raw %.2f); clean mean %.2f p99 %.1f max %.1f mm; far flagged %.2f %%; "
-                 "release median %.3f p95 %.3f max %.3f s (%lld censored); clips worse %d/%d; precision %.1f recall %.1f %%\n",
+                 "release median %.3f p95 %.3f max %.3f s (%lld censored); clips worse %d/%d; precision %.1f recall %.1f %%; "
+                 "worst clean frame %s at %.2f s\n",
                  o.rate_hz, 1000.0 * ratio(ours.faulty_sum, ours.faulty_n),
                  1000.0 * ratio(results->methods[kRaw].faulty_sum, results->methods[kRaw].faulty_n), 1000.0 * ratio(ours.clean_sum, ours.clean_n),
                  percentile(rb.clean_mm, 0.99), rb.clean_mm.empty() ? 0.0 : *std::max_element(rb.clean_mm.begin(), rb.clean_mm.end()),
                  share(rb.far_flagged, rb.far_frames), percentile(rb.release_s, 0.5), percentile(rb.release_s, 0.95),
                  rb.release_s.empty() ? 0.0 : *std::max_element(rb.release_s.begin(), rb.release_s.end()), rb.release_censored, rb.clips_worse,
-                 rb.clips_with_faults, share(d.tp, d.tp + d.fp), share(d.tp, d.tp + d.fn));
+                 rb.clips_with_faults, share(d.tp, d.tp + d.fp), share(d.tp, d.tp + d.fn), rb.worst_clean_clip.c_str(), rb.worst_clean_s);
   }
   if (!o.quiet) std::fprintf(stderr, "[posegraft-eval] wrote %s (%.1f s)\n", (out_dir / "report.md").string().c_str(), seconds_since(start));
   return 0;

@@ -564,7 +564,11 @@ TEST_CASE("Resumption: the step that ends a long flip or a freeze neither fires 
     const std::vector<ConfidenceLabels> f = run(with, frozen), g = run(without, frozen);
     check_flagged(s, f[45], el, Cue::continuity);
     for (std::size_t t = 50; t < 120; ++t) CHECK(f[t].label[ue] == Label::confident);
-    CHECK(g[52].label[ue] == Label::low);  // without the rule the hold outlasted the freeze
+    // without the rule the freeze's hold outlasts it, until the joint has moved consistently
+    // for release_s (re-acquisition: 3 frames at 30 fps from the first good one, frame 50)
+    CHECK(g[50].label[ue] == Label::low);
+    CHECK(g[51].label[ue] == Label::low);
+    for (std::size_t t = 52; t < 120; ++t) CHECK(g[t].label[ue] == Label::confident);
     // the mirror image behaves the same
     const int er = s.mirror(el);
     const std::vector<ConfidenceLabels> m = run(with, mirrored(s, flip));
@@ -774,4 +778,83 @@ TEST_CASE("Faults injected into the CMU shared clips: recall >= 0.9", "[confiden
     return;
   }
   check_recall(files, "shared clips");
+}
+
+TEST_CASE("Rates: clean motion at 30, 60 and 120 fps is flagged alike; a jump is seen at each", "[confidence][continuity][rates]") {
+  // The sample clips at their native 120 fps and resampled: the continuity cue measures
+  // over a 1/30 s baseline, so the share of clean joint-frames it flags must not grow with
+  // the rate (before the baseline: 120 fps flagged several times more).
+  ConfidenceConfig cc;
+  cc.range_of_motion_enabled = false;  // as in the pipeline
+  for (const std::string& file : bvh_files(sample_cmu_dir())) {
+    INFO(base_name(file));
+    const Motion native = load_cmu_native(file);
+    std::array<double, 3> share{};
+    const std::array<double, 3> rates = {30.0, 60.0, 120.0};
+    for (std::size_t r = 0; r < rates.size(); ++r) {
+      const Motion m = resample(native, rates[r]);
+      JointConfidence<> jc(m.skeleton, LimitTable::defaults_for(m.skeleton), cc);
+      long flagged = 0, total = 0;
+      for (const ConfidenceLabels& l : run(jc, to_frames(m)))
+        for (int j = 0; j < l.joint_count; ++j) {
+          if (!l.evaluated[static_cast<std::size_t>(j)]) continue;
+          ++total;
+          flagged += l.decided_by[static_cast<std::size_t>(j)] == Cue::continuity;
+        }
+      share[r] = percent_of(flagged, total);
+    }
+    INFO("continuity flags % at 30 / 60 / 120 fps: " << share[0] << " / " << share[1] << " / " << share[2]);
+    CHECK(share[1] <= 1.5 * share[0] + 0.1);
+    CHECK(share[2] <= 1.5 * share[0] + 0.1);
+  }
+  // a 90-degree jump of the elbow for 0.5 s is flagged from its first frame at every rate
+  const Skeleton s = layouts::kinect_v2();
+  const int el = s.index_of("ElbowLeft");
+  const LimitTable limits = LimitTable::defaults_for(s);
+  for (double fps : {30.0, 60.0, 120.0}) {
+    INFO(fps << " fps");
+    std::vector<Frame> frames = to_frames(synthetic_motion(s, static_cast<int>(3 * fps), fps));
+    const auto first = static_cast<std::size_t>(fps), last = static_cast<std::size_t>(1.5 * fps);
+    for (std::size_t t = first; t < last; ++t)
+      frames[t].pose.local_rotations[static_cast<std::size_t>(el)] =
+          math::normalize_or_identity(frames[t].pose.local_rotations[static_cast<std::size_t>(el)] * math::from_axis_angle(limits.limit(el).reference, 90.f * kDeg));
+    JointConfidence<> jc(s, limits);
+    const std::vector<ConfidenceLabels> out = run(jc, frames);
+    check_flagged(s, out[first], el, Cue::continuity);
+  }
+}
+
+TEST_CASE("Re-acquisition: an inferred guess that ends, and a jump that settles, are trusted again within release_s", "[confidence][continuity]") {
+  const Skeleton s = layouts::kinect_v2();
+  const int el = s.index_of("ElbowLeft");
+  const auto ue = static_cast<std::size_t>(el);
+  const LimitTable limits = LimitTable::defaults_for(s);
+  const ConfidenceConfig cfg;
+  for (double fps : {30.0, 120.0}) {
+    INFO(fps << " fps");
+    const auto at = [&](double seconds) { return static_cast<std::size_t>(std::lround(seconds * fps)); };
+    // the tracker's guess for 0.8 s: the elbow bent 90 degrees further, state inferred;
+    // then tracked again (one step back to the truth)
+    std::vector<Frame> frames = to_frames(synthetic_motion(s, static_cast<int>(3 * fps), fps));
+    for (std::size_t t = at(1.0); t < at(1.8); ++t) {
+      frames[t].pose.local_rotations[ue] =
+          math::normalize_or_identity(frames[t].pose.local_rotations[ue] * math::from_axis_angle(limits.limit(el).reference, 90.f * kDeg));
+      frames[t].state[ue] = JointState::inferred;
+    }
+    JointConfidence<> jc(s, limits, cfg);
+    const std::vector<ConfidenceLabels> out = run(jc, frames);
+    check_flagged(s, out[at(1.5)], el, Cue::sensor);
+    // the step back is the measurement coming back: confident at once
+    for (std::size_t t = at(1.8); t < frames.size(); ++t) CHECK(out[t].label[ue] == Label::confident);
+    // the same guess without the sensor's word: the step back fires, and the hold ends
+    // once the elbow has moved consistently for release_s (the step and the settling after
+    // it span two baselines), before continuity_hold_s
+    for (Frame& f : frames) f.state[ue] = JointState::tracked;
+    JointConfidence<> blind(s, limits, cfg);
+    const std::vector<ConfidenceLabels> b = run(blind, frames);
+    CHECK(b[at(1.8)].label[ue] == Label::low);
+    const std::size_t released = at(1.8) + at(2.0 * cfg.continuity_baseline_s + static_cast<double>(cfg.release_s)) + 1;
+    CHECK(released < at(1.8) + at(static_cast<double>(cfg.continuity_hold_s) + cfg.continuity_baseline_s));
+    for (std::size_t t = released; t < frames.size(); ++t) CHECK(b[t].label[ue] == Label::confident);
+  }
 }

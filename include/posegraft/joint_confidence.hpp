@@ -364,8 +364,9 @@ class JointConfidence {
   void setup();
   /// The continuity cue of joint j with rotation q (pass 1): its score, the ring entry of
   /// this frame, and the frozen / moving bookkeeping. `base` is the baseline's ring slot
-  /// (-1 none), `frame_dt` this frame's time step, judged when `judge_time`.
-  float continuity(int j, const glm::quat& q, double now, double frame_dt, bool judge_time, int base,
+  /// (-1 none), `frame_dt` this frame's time step, judged when `judge_time`; `sensor_low`:
+  /// the sensor does not vouch for the joint in this frame.
+  float continuity(int j, const glm::quat& q, double now, double frame_dt, bool judge_time, int base, bool sensor_low,
                    detail_confidence::MotionRing::Joint& entry, bool& any_moving) noexcept;
 
   Skeleton skeleton_;
@@ -395,6 +396,9 @@ class JointConfidence {
   std::array<bool, kMaxJoints> oscillating_{};      ///< the jitter test fired during this continuity run
   std::array<float, kMaxJoints> continuity_run_s_{};  ///< how long (s) the joint has been low by continuity
   std::array<bool, kMaxJoints> resumed_{};          ///< this frame's step was a resumption
+  std::array<bool, kMaxJoints> sensor_was_low_{};   ///< the sensor did not vouch for the joint in the previous frame
+  std::array<float, kMaxJoints> calm_s_{};          ///< how long (s) the joint has moved consistently (re-acquisition)
+  std::array<float, kMaxJoints> speed_{};           ///< this frame's baseline speed (rad/s; 0 when not judged)
   std::array<bool, kMaxJoints> have_prev_position_{};
   std::array<glm::vec3, kMaxJoints> prev_position_{};
   std::array<bool, kMaxJoints> ever_moved_{};
@@ -543,6 +547,8 @@ void JointConfidence<Limits>::reset() noexcept {
   oscillating_.fill(false);
   continuity_run_s_.fill(0.f);
   resumed_.fill(false);
+  sensor_was_low_.fill(false);
+  calm_s_.fill(0.f);
   ever_moved_.fill(false);
   still_s_.fill(0.f);
   continuity_until_s_.fill(-1e300);
@@ -558,11 +564,12 @@ void JointConfidence<Limits>::reset() noexcept {
 
 template <class Limits>
 float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now, double dt, bool judge_time, int base,
-                                          detail_confidence::MotionRing::Joint& entry, bool& any_moving) noexcept {
+                                          bool sensor_low, detail_confidence::MotionRing::Joint& entry, bool& any_moving) noexcept {
   const ConfidenceConfig& c = config_;
   const auto ju = static_cast<std::size_t>(j);
   entry = detail_confidence::MotionRing::Joint{};
   entry.rotation = q;
+  speed_[ju] = 0.f;
   if (!have_prev_[ju] || !judge_time) {  // the first frame, after missing, or a gap: restart the chain
     chain_seq_[ju] = ring_.next_seq;
     return 0.f;
@@ -573,15 +580,17 @@ float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now,
   const float step = glm::length(detail_confidence::rotation_vector(d));
   const float scale = c.continuity_scale[ju] > 0.f ? c.continuity_scale[ju] : 1.f;
   float cont = 0.f;
-  // RESUMPTION: the step that ends a fault the cue has already seen is the tracker coming
-  // back, not a new jump -- (a) the step out of a frozen run (the stale value is replaced by
-  // the current one), (b) the step that undoes a recorded flip (its composition with the
+  // RESUMPTION: the step that ends a fault already seen is the tracker coming back, not a
+  // new jump -- (a) the step out of a frozen run (the stale value is replaced by the
+  // current one), (b) the step that undoes a recorded flip (its composition with the
   // flip's step is within half the flip of no rotation; checked also after the latch
-  // expired, so the undo of a long flip is not a new flip). Such a step does not fire, ends
-  // any hold, and restarts the derivative chain (the velocity across the step is the
-  // fault's, not the motion's).
+  // expired, so the undo of a long flip is not a new flip), (c) the first step the sensor
+  // vouches for again after its own guess (the previous frame inferred or below
+  // sensor_confidence_min, this one not): the measurement coming back. Such a step does not fire, ends any
+  // hold, and restarts the derivative chain (the velocity across the step is the fault's,
+  // not the motion's).
   bool& resumed = resumed_[ju];
-  resumed = c.resume_after_faults && step >= c.frozen_epsilon_rad && frozen_active_[ju];
+  resumed = c.resume_after_faults && ((step >= c.frozen_epsilon_rad && frozen_active_[ju]) || (sensor_was_low_[ju] && !sensor_low));
   if (flip_rad_[ju] > 0.f && now >= flip_until_s_[ju]) flip_rad_[ju] = 0.f;
   if (c.resume_after_faults && flip_rad_[ju] > 0.f && step >= 0.5f * flip_rad_[ju] && math::angle(d * flip_step_[ju]) < 0.5f * flip_rad_[ju]) {
     resumed = true;
@@ -600,6 +609,7 @@ float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now,
     if (b && span >= c.min_dt_s && span <= c.max_dt_s) {
       const glm::vec3 w = detail_confidence::rotation_vector(glm::conjugate(b->rotation) * q) / static_cast<float>(span);
       const float speed = glm::length(w);
+      speed_[ju] = speed;
       cont = b->has_velocity ? 0.f : speed / (c.speed_max_rad_s * scale);
       if (b->has_velocity) {
         const double mean_dt = 0.5 * (span + static_cast<double>(b->dt_s));
@@ -718,6 +728,8 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
       oscillating_[ju] = false;
       continuity_run_s_[ju] = 0.f;
       still_s_[ju] = 0.f;
+      sensor_was_low_[ju] = false;
+      calm_s_[ju] = 0.f;
       range_active_[ju] = false;
       interference_active_[ju] = false;
       continue;
@@ -729,7 +741,7 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     // sensor
     bool sensor_low = (state == JointState::inferred && c.inferred_is_low) || (given >= 0.f && given < c.sensor_confidence_min);
 
-    float cont = continuity(j, q, now, dt, judge_time, base, entries_[ju], any_moving);
+    float cont = continuity(j, q, now, dt, judge_time, base, sensor_low, entries_[ju], any_moving);
     if (c.position_speed_max_m_s > 0.f && frame.has_positions && have_prev_[ju] && judge_time && have_prev_position_[ju]) {
       const float v = glm::length(frame.position_m[ju] - prev_position_[ju]) / static_cast<float>(dt);
       cont = std::max(cont, v / c.position_speed_max_m_s);
@@ -771,6 +783,7 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     }
 
     sensor_low_[ju] = sensor_low;
+    sensor_was_low_[ju] = sensor_low;
   }
   // frozen joints, and the labels of the joint-wise cues
   for (int j = 0; j < n; ++j) {
@@ -786,6 +799,14 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     }
     if (!c.continuity_enabled) cont = 0.f;
     if (cont >= 1.f) continuity_until_s_[ju] = now + static_cast<double>(c.continuity_hold_s);
+    // RE-ACQUISITION: the hold ends once the joint's own motion has been consistent for
+    // release_s: it guards the frames right after a jump, not a joint that moves plausibly
+    // again. Consistent: a score below half the threshold, and for a shaking joint (whose
+    // random steps score low on some frames) a speed no reversal counts at.
+    const float vmin = c.jitter_speed_min_rad_s * (c.continuity_scale[ju] > 0.f ? c.continuity_scale[ju] : 1.f);
+    const bool consistent = cont < 0.5f && (!oscillating_[ju] || speed_[ju] <= vmin);
+    calm_s_[ju] = consistent ? calm_s_[ju] + static_cast<float>(frame_dt) : 0.f;
+    if (calm_s_[ju] >= c.release_s - kTimeSlack) continuity_until_s_[ju] = -1e300;
     // a resumption ends the hold, but a low label lasts at least release_s (no flicker, as
     // for the other cues' hysteresis)
     float& run = continuity_run_s_[ju];
