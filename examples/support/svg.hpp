@@ -2,6 +2,7 @@
 // (stick figures, line plots). Not part of the library: examples only.
 #pragma once
 
+#include <posegraft/io/text_file.hpp>
 #include <posegraft/pose.hpp>
 #include <posegraft/skeleton.hpp>
 
@@ -51,16 +52,9 @@ class Svg {
     return out.str();
   }
 
-  /// Writes to `path` through a temporary file, so a reader never sees half a picture.
-  void save(const std::string& path) const {
-    const std::string tmp = path + ".tmp";
-    {
-      std::ofstream out(tmp, std::ios::binary);
-      out << str();
-      if (!out) throw std::runtime_error(path + ": cannot write");
-    }
-    if (std::rename(tmp.c_str(), path.c_str()) != 0) throw std::runtime_error(path + ": cannot rename " + tmp);
-  }
+  /// Writes to `path` atomically (io::write_text_file_atomic), so a reader never sees
+  /// half a picture.
+  void save(const std::string& path) const { posegraft::io::write_text_file_atomic(path, str()); }
 
  private:
   static std::string f(double v) {

@@ -3,25 +3,29 @@
 //
 // Setup time only: these functions allocate and throw posegraft::Error.
 //
-// Atomic write: the content goes to a temporary file in the destination's folder,
-// which is then renamed over the destination. A reader of `path` sees either the
-// old file or the complete new one, never a partial file, even when the writing
-// process dies half way. (On POSIX rename() replaces atomically; on Windows the
-// old file is removed first, so there is a short window without any file. No
-// fsync is done: this protects against a crashed process, not a power cut.)
+// Atomic write (detail/atomic_file.hpp has the details): the content goes to a new
+// temporary file in the destination's folder, which is then renamed over the
+// destination. A reader of `path` sees either the old file or the complete new one,
+// never a partial file, even when the writing process dies half way. Only a regular
+// file is replaced (a directory, device node or FIFO at the path is refused); a
+// symbolic link is followed and its target replaced; a replaced file keeps its mode.
+// No fsync is done: this protects against a crashed process, not a power cut.
+// AtomicOutputs does the same for several files at once: every one is written
+// before any is renamed. Tools call clean_up_temp_files_on_signals() so that an
+// interrupted run leaves no temporary behind.
 //
 // Thread safety: all functions are safe to call concurrently (on distinct paths).
 #pragma once
 
+#include "posegraft/detail/atomic_file.hpp"
 #include "posegraft/error.hpp"
 
-#include <atomic>
 #include <cerrno>
 #include <charconv>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <memory>
 #include <string>
 #include <string_view>
 #include <system_error>
@@ -34,9 +38,33 @@ namespace posegraft::io {
 std::string read_text_file(const std::string& path);
 
 /// Writes `content` to `path` atomically (temporary file + rename). Throws
-/// posegraft::Error(path, 0, ...) on failure; the temporary file is removed then
-/// and `path` is left untouched.
+/// posegraft::Error(path, 0, ...) on failure -- among them `path` being a directory,
+/// a device node or a FIFO; the temporary file is removed then and `path` is left
+/// untouched.
 void write_text_file_atomic(const std::string& path, std::string_view content);
+
+/// The outputs of one run, all or nothing: add() writes each to its temporary file
+/// at once (so a full disk shows there), commit() renames them all into place only
+/// after every one is complete. Destroyed without commit(), or when add() or commit()
+/// throws, it removes every temporary and leaves all destinations untouched. (The
+/// renames themselves are not one atomic step: if one of them fails, which needs the
+/// destination folder to change under the run, the earlier ones stay done.) Two
+/// outputs that name one file (the same path, or links to one file) are refused.
+class AtomicOutputs {
+ public:
+  void add(const std::string& path, std::string_view content);
+  void commit();
+
+ private:
+  std::vector<std::unique_ptr<posegraft::detail::AtomicFile>> files_;
+};
+
+/// For command-line tools: on SIGINT, SIGTERM or SIGHUP, first remove the temporary
+/// files of writes in progress, then die of the signal as before. Also ignores SIGXFSZ,
+/// so that exceeding a file-size limit is a write error (cleaned up, reported) instead
+/// of a kill. Signals the program already handles or ignores are left alone. Call
+/// once, at start-up. POSIX only (elsewhere it does nothing).
+void clean_up_temp_files_on_signals();
 
 namespace detail {
 
@@ -160,11 +188,6 @@ inline void split_fields(std::string_view line, char separator, std::vector<std:
   }
 }
 
-inline std::atomic<unsigned long long>& temp_counter() noexcept {
-  static std::atomic<unsigned long long> counter{0};
-  return counter;
-}
-
 }  // namespace detail
 
 // ---------------------------------------------------------------------------
@@ -182,34 +205,50 @@ inline std::string read_text_file(const std::string& path) {
     if (got < sizeof chunk) break;
   }
   const bool failed = std::ferror(f) != 0;
+  const int e = errno;
   std::fclose(f);
-  if (failed) throw Error(path, 0, "read error");
+  if (failed) throw Error(path, 0, std::string("cannot read file: ") + std::strerror(e));
   return content;
 }
 
+inline void AtomicOutputs::add(const std::string& path, std::string_view content) {
+  auto file = std::make_unique<posegraft::detail::AtomicFile>(path);
+  for (const auto& f : files_) {
+    const posegraft::detail::WriteTarget &a = f->target(), &b = file->target();
+    if ((a.exists && b.exists) ? (a.device == b.device && a.inode == b.inode) : a.path == b.path)
+      throw Error(path, 0, "the same file as the output '" + f->path() + "'");
+  }
+  file->write(content.data(), content.size());
+  file->close();
+  files_.push_back(std::move(file));
+}
+
+inline void AtomicOutputs::commit() {
+  for (auto& f : files_) f->commit();
+  files_.clear();
+}
+
 inline void write_text_file_atomic(const std::string& path, std::string_view content) {
-  const auto stamp = static_cast<unsigned long long>(std::chrono::steady_clock::now().time_since_epoch().count());
-  const std::string temp = path + ".tmp-" + std::to_string(stamp) + "-" + std::to_string(detail::temp_counter()++);
-  std::FILE* f = std::fopen(temp.c_str(), "wb");
-  if (!f) throw Error(path, 0, "cannot create temporary file '" + temp + "': " + std::strerror(errno));
-  const std::size_t put = content.empty() ? 0 : std::fwrite(content.data(), 1, content.size(), f);
-  const bool write_failed = put != content.size() || std::fflush(f) != 0;
-  const int saved_errno = errno;
-  const bool close_failed = std::fclose(f) != 0;
-  if (write_failed || close_failed) {
-    std::remove(temp.c_str());
-    throw Error(path, 0, std::string("cannot write file: ") + std::strerror(saved_errno));
+  AtomicOutputs out;
+  out.add(path, content);
+  out.commit();
+}
+
+inline void clean_up_temp_files_on_signals() {
+#if defined(POSEGRAFT_POSIX_FILES)
+  for (const int signal_number : {SIGINT, SIGTERM, SIGHUP}) {
+    struct sigaction old;
+    if (::sigaction(signal_number, nullptr, &old) != 0 || old.sa_handler != SIG_DFL) continue;
+    struct sigaction action;
+    std::memset(&action, 0, sizeof action);
+    action.sa_handler = posegraft::detail::temp_file_signal_handler;
+    sigemptyset(&action.sa_mask);
+    action.sa_flags = SA_RESETHAND;
+    ::sigaction(signal_number, &action, nullptr);
   }
-  if (std::rename(temp.c_str(), path.c_str()) != 0) {
-#if defined(_WIN32)
-    // Windows' rename() does not replace an existing file.
-    std::remove(path.c_str());
-    if (std::rename(temp.c_str(), path.c_str()) == 0) return;
+  struct sigaction old;
+  if (::sigaction(SIGXFSZ, nullptr, &old) == 0 && old.sa_handler == SIG_DFL) ::signal(SIGXFSZ, SIG_IGN);
 #endif
-    const int e = errno;
-    std::remove(temp.c_str());
-    throw Error(path, 0, std::string("cannot move the written file into place: ") + std::strerror(e));
-  }
 }
 
 }  // namespace posegraft::io
