@@ -138,6 +138,48 @@ Options parse_options(int argc, char** argv) {
   return o;
 }
 
+/// True when `a` and `b` name one file: by filesystem identity when both exist (hard
+/// links, symbolic links, other spellings), else by their absolute lexical normal form.
+bool same_file(const std::string& a, const std::string& b) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (fs::exists(a, ec) && fs::exists(b, ec)) {
+    const bool same = fs::equivalent(a, b, ec);
+    if (!ec) return same;
+  }
+  const fs::path pa = fs::absolute(a, ec).lexically_normal(), pb = fs::absolute(b, ec).lexically_normal();
+  return pa == pb;
+}
+
+/// Every output differs from every input and from the other outputs; else a usage
+/// error naming both (nothing is read or written before this check).
+void check_outputs(const Options& o) {
+  struct Named {
+    const char* option;
+    std::string path;
+  };
+  std::vector<Named> outputs = {{"--output", o.output}};
+  if (!o.labels.empty()) outputs.push_back({"--labels", o.labels});
+  if (!o.html.empty()) outputs.push_back({"--html", o.html});
+  std::vector<Named> inputs = {{"--input", o.input}};
+  if (!o.states.empty()) inputs.push_back({"--states", o.states});
+  if (!o.limits.empty()) inputs.push_back({"--limits", o.limits});
+  std::error_code ec;
+  if (std::filesystem::is_directory(o.database, ec))
+    for (const auto& entry : std::filesystem::directory_iterator(o.database, ec))
+      if (entry.path().extension() == ".bvh") inputs.push_back({"a database file of --database", entry.path().string()});
+  for (std::size_t i = 0; i < outputs.size(); ++i) {
+    for (const Named& in : inputs)
+      if (same_file(outputs[i].path, in.path))
+        throw UsageError{std::string(outputs[i].option) + " '" + outputs[i].path + "' is " + in.option + " '" + in.path +
+                         "': an output must not replace an input"};
+    for (std::size_t k = 0; k < i; ++k)
+      if (same_file(outputs[i].path, outputs[k].path))
+        throw UsageError{std::string(outputs[i].option) + " '" + outputs[i].path + "' and " + outputs[k].option + " '" +
+                         outputs[k].path + "' name the same file"};
+  }
+}
+
 /// Real sensor input has no ground truth: compare raw against repaired on what a
 /// viewer sees -- bone lengths, joint limits, self-penetration, jitter.
 template <class Confidence>
@@ -336,6 +378,7 @@ int main(int argc, char** argv) {
   Options options;
   try {
     options = parse_options(argc, argv);
+    check_outputs(options);
   } catch (const UsageError& e) {
     std::fprintf(stderr, "posegraft-repair: %s\n%s", e.message.c_str(), kUsage);
     return 2;

@@ -481,3 +481,53 @@ TEST_CASE("posegraft-repair --input-format kinect2-csv repairs a real Kinect v2 
   CHECK(bad.exit_code == 2);
   CHECK_THAT(bad.err, Catch::Contains("--input-format"));
 }
+
+TEST_CASE("posegraft-repair refuses outputs that are inputs or each other, as a usage error", "[cli]") {
+  Workspace w;
+  const fs::path out = w.dir / "out.bvh", labels = w.dir / "labels.csv", states = w.dir / "states.csv";
+  w.write(states, "frame,joint,state\n3,lShin,missing\n");
+  const fs::path link = w.dir / "link-to-input.bvh", hard = w.dir / "hard-link-to-input.bvh";
+  fs::create_symlink(w.input, link);
+  fs::create_hard_link(w.input, hard);
+  const std::string input_text = slurp(w.input), db_text = slurp(w.db / "09_01.bvh"), states_text = slurp(states);
+  const std::string q = "\"";
+  struct Case {
+    const char* what;
+    std::string args;
+    std::vector<std::string> message;
+  };
+  const std::vector<Case> cases = {
+      {"--output is --input", w.base() + " --output " + q + w.input.string() + q, {"--output", "is --input"}},
+      {"--output is --input, spelt otherwise", w.base() + " --output " + q + (w.dir / "." / "db" / ".." / "input.bvh").string() + q,
+       {"--output", "is --input"}},
+      {"--output is a symlink to --input", w.base() + " --output " + q + link.string() + q, {"--output", "is --input"}},
+      {"--output is a hard link of --input", w.base() + " --output " + q + hard.string() + q, {"--output", "is --input"}},
+      {"--labels is --output", w.base() + " --output " + q + out.string() + q + " --labels " + q + out.string() + q,
+       {"--labels", "--output", "name the same file"}},
+      {"--html is --labels", w.base() + " --output " + q + out.string() + q + " --labels " + q + labels.string() + q + " --html " + q +
+                                 labels.string() + q,
+       {"--html", "--labels", "name the same file"}},
+      {"--output is a database file", w.base() + " --output " + q + (w.db / "09_01.bvh").string() + q, {"--output", "database file"}},
+      {"--labels is --states", w.base() + " --states " + q + states.string() + q + " --output " + q + out.string() + q + " --labels " +
+                                   q + states.string() + q,
+       {"--labels", "is --states"}},
+  };
+  for (const Case& c : cases) {
+    INFO(c.what);
+    const Run r = w.run(c.args);
+    INFO(r.err);
+    CHECK(r.exit_code == 2);
+    CHECK(r.out.empty());
+    const std::string first = r.err.substr(0, r.err.find('\n'));
+    CHECK_THAT(first, Catch::StartsWith("posegraft-repair: "));
+    for (const std::string& m : c.message) CHECK_THAT(first, Catch::Contains(m));
+    CHECK_THAT(r.err, Catch::Contains("usage:"));
+    CHECK_FALSE(fs::exists(out));
+    CHECK_FALSE(fs::exists(labels));
+  }
+  CHECK(slurp(w.input) == input_text);
+  CHECK(slurp(w.db / "09_01.bvh") == db_text);
+  CHECK(slurp(states) == states_text);
+  CHECK(fs::is_symlink(link));
+}
+
