@@ -334,13 +334,17 @@ int run(const Options& o) {
     }
   }
 
-  // --- outputs: formatted in memory first, then written atomically -------------------
+  // --- outputs: formatted in memory first, then written as one set ------------------
   const std::string bvh_text = io::format_bvh(repaired, input.layout);
   std::string html_text;
   if (!o.html.empty()) {
     html_text = io::format_html_player(posegraft_examples::to_player_clip(
         skeleton, record, motion.frame_rate_hz(), std::filesystem::path(o.input).filename().string() + " repaired by posegraft"));
   }
+  // Every output goes to a temporary first; they are renamed into place only when all
+  // are complete, so a failure (a full disk, a signal) leaves the old outputs untouched.
+  io::AtomicOutputs outputs;
+  outputs.add(o.output, bvh_text);
   if (!o.labels.empty()) {
     std::vector<int> rotating;
     for (int j = 0; j < skeleton.joint_count(); ++j) {
@@ -348,10 +352,10 @@ int run(const Options& o) {
       for (const io::BvhChannel c : input.layout.channels[static_cast<std::size_t>(j)]) any = any || io::is_rotation(c);
       if (any) rotating.push_back(j);
     }
-    io::write_text_file_atomic(o.labels, io::format_labels_csv(skeleton, rotating, labels));
+    outputs.add(o.labels, io::format_labels_csv(skeleton, rotating, labels));
   }
-  if (!o.html.empty()) io::write_text_file_atomic(o.html, html_text);
-  io::write_text_file_atomic(o.output, bvh_text);
+  if (!o.html.empty()) outputs.add(o.html, html_text);
+  outputs.commit();
 
   if (!o.quiet) {
     std::printf(
@@ -375,6 +379,7 @@ int run(const Options& o) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  io::clean_up_temp_files_on_signals();  // an interrupted run leaves no temporary file
   Options options;
   try {
     options = parse_options(argc, argv);

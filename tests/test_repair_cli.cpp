@@ -15,7 +15,13 @@
 #include <sstream>
 #include <utility>
 
+#include <csignal>
+#include <sys/inotify.h>
+#include <sys/resource.h>
+#include <sys/stat.h>
+#include <sys/sysmacros.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 namespace fs = std::filesystem;
 using namespace posegraft;
@@ -63,6 +69,33 @@ struct Workspace {
     r.out = slurp(out);
     r.err = slurp(err);
     return r;
+  }
+  /// Starts the tool in a child process (stdout and stderr to files, as run() does),
+  /// with a file-size limit of `file_size_limit` bytes when > 0; returns its pid.
+  pid_t start(const std::string& args, long long file_size_limit = 0) const {
+    const std::string cmd = std::string("exec \"") + POSEGRAFT_TOOLS_DIR + "/posegraft-repair\" " + args + " >\"" +
+                            (dir / "stdout.txt").string() + "\" 2>\"" + (dir / "stderr.txt").string() + "\"";
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      std::signal(SIGTERM, SIG_DFL);  // Catch2's handlers are not the tool's
+      std::signal(SIGINT, SIG_DFL);
+      if (file_size_limit > 0) {
+        const rlimit limit{static_cast<rlim_t>(file_size_limit), static_cast<rlim_t>(file_size_limit)};
+        ::setrlimit(RLIMIT_FSIZE, &limit);
+      }
+      ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+    return pid;
+  }
+  /// Waits for a child of start(): its wait status; `r` gets its exit code and output.
+  int wait(pid_t pid, Run& r) const {
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    r.out = slurp(dir / "stdout.txt");
+    r.err = slurp(dir / "stderr.txt");
+    return status;
   }
   std::string base() const { return "--database \"" + db.string() + "\" --input \"" + input.string() + "\""; }
   void write(const fs::path& p, const std::string& text) const {
@@ -531,3 +564,96 @@ TEST_CASE("posegraft-repair refuses outputs that are inputs or each other, as a 
   CHECK(fs::is_symlink(link));
 }
 
+namespace {
+
+/// The names in `dir` (not recursive), sorted.
+std::vector<std::string> names_in(const fs::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& e : fs::directory_iterator(dir)) out.push_back(e.path().filename().string());
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("posegraft-repair refuses to replace a device node and leaves the other outputs alone", "[cli]") {
+  Workspace w;
+  const fs::path device = w.dir / "device", labels = w.dir / "labels.csv";
+  REQUIRE(::mknod(device.c_str(), S_IFCHR | 0666, makedev(1, 7)) == 0);  // what /dev/full is (we run as root)
+  w.write(labels, "old labels\n");
+  const Run r = w.run(w.base() + " --output \"" + device.string() + "\" --labels \"" + labels.string() + "\"");
+  INFO(r.err);
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.err, Catch::StartsWith("posegraft-repair: " + device.string()) && Catch::Contains("refusing to replace a character device"));
+  struct stat st;
+  REQUIRE(::lstat(device.c_str(), &st) == 0);
+  CHECK(S_ISCHR(st.st_mode));
+  CHECK(slurp(labels) == "old labels\n");
+}
+
+TEST_CASE("posegraft-repair on a full disk (file-size limit): old outputs untouched, no temporary", "[cli]") {
+  Workspace w;
+  const fs::path out = w.dir / "out.bvh", labels = w.dir / "labels.csv", html = w.dir / "player.html";
+  w.write(out, "old out\n");
+  w.write(labels, "old labels\n");
+  w.write(html, "old html\n");
+  const std::vector<std::string> before = names_in(w.dir);
+  // 400 kB: LABELS.csv (~280 kB) and the page (~270 kB) fit, OUT.bvh (~530 kB) does not.
+  Run r;
+  w.wait(w.start(w.base() + " --output \"" + out.string() + "\" --labels \"" + labels.string() + "\" --html \"" + html.string() + "\"",
+                 400000),
+         r);
+  INFO(r.err);
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.err, Catch::StartsWith("posegraft-repair: " + out.string()) && Catch::Contains("File too large"));
+  CHECK(slurp(out) == "old out\n");
+  CHECK(slurp(labels) == "old labels\n");
+  CHECK(slurp(html) == "old html\n");
+  std::vector<std::string> after = names_in(w.dir);
+  after.erase(std::remove(after.begin(), after.end(), "stdout.txt"), after.end());
+  after.erase(std::remove(after.begin(), after.end(), "stderr.txt"), after.end());
+  CHECK(after == before);
+}
+
+TEST_CASE("posegraft-repair killed while writing: no temporary, old outputs or all new ones", "[cli]") {
+  Workspace w;
+  const fs::path out_dir = w.dir / "outputs";
+  fs::create_directory(out_dir);
+  const fs::path out = out_dir / "out.bvh", labels = out_dir / "labels.csv", html = out_dir / "player.html";
+  const std::string args =
+      w.base() + " --output \"" + out.string() + "\" --labels \"" + labels.string() + "\" --html \"" + html.string() + "\"";
+  int killed = 0;
+  for (int attempt = 0; attempt < 6 && killed < 3; ++attempt) {
+    w.write(out, "old out\n");
+    w.write(labels, "old labels\n");
+    w.write(html, "old html\n");
+    // The moment a file is created in the outputs' folder (a temporary: the run is
+    // writing), the run gets SIGTERM or SIGINT.
+    const int watch_fd = ::inotify_init1(IN_CLOEXEC);
+    REQUIRE(watch_fd >= 0);
+    REQUIRE(::inotify_add_watch(watch_fd, out_dir.c_str(), IN_CREATE) >= 0);
+    const pid_t pid = w.start(args);
+    alignas(inotify_event) char buffer[4096];
+    const ssize_t got = ::read(watch_fd, buffer, sizeof buffer);
+    const int signal_number = attempt % 2 ? SIGINT : SIGTERM;
+    if (got > 0) ::kill(pid, signal_number);
+    ::close(watch_fd);
+    Run r;
+    const int status = w.wait(pid, r);
+    INFO("attempt " << attempt << ": " << r.err);
+    if (WIFSIGNALED(status)) {
+      CHECK(WTERMSIG(status) == signal_number);
+      ++killed;
+      CHECK(slurp(out) == "old out\n");
+      CHECK(slurp(labels) == "old labels\n");
+      CHECK(slurp(html) == "old html\n");
+    } else {  // the signal came after the renames: every output is this run's
+      CHECK(r.exit_code == 0);
+      CHECK(io::read_bvh(out.string()).motion.frame_count() == 317);
+      CHECK_THAT(slurp(labels), Catch::StartsWith("frame,joint,label\n"));
+      CHECK_THAT(slurp(html), Catch::StartsWith("<!DOCTYPE html>"));
+    }
+    CHECK(names_in(out_dir) == std::vector<std::string>{"labels.csv", "out.bvh", "player.html"});
+  }
+  CHECK(killed > 0);
+}
