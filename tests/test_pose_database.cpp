@@ -17,6 +17,9 @@
 #include <string>
 #include <vector>
 
+#include <sys/wait.h>
+#include <unistd.h>
+
 using namespace posegraft;
 
 namespace {
@@ -351,4 +354,65 @@ TEST_CASE("Checksum detects any single changed 8-byte word", "[database][cache]"
   }
   CHECK(detail::checksum64(data.data(), data.size() - 1, 5) != h);  // length matters
   CHECK(detail::checksum64(data.data(), data.size(), 6) != h);      // seed matters
+}
+
+TEST_CASE("Concurrent saves and loads of one cache never fail and never see a partial file", "[database][cache]") {
+  const PoseDatabase& db = small_db();
+  const std::string path = temp_path("concurrent.pgdb");
+  db.save(path);
+  // Three processes save the same cache 15 times each while two load it 30 times each;
+  // every child exits with its number of failures.
+  auto child = [&](bool saving, int repeats) {
+    const pid_t pid = ::fork();
+    if (pid != 0) return pid;
+    int failures = 0;
+    for (int i = 0; i < repeats; ++i) {
+      try {
+        if (saving) db.save(path);
+        else if (PoseDatabase::load(path).sample_count() != db.sample_count()) ++failures;
+      } catch (const Error&) {
+        ++failures;
+      }
+    }
+    ::_exit(failures > 100 ? 100 : failures);
+  };
+  std::vector<pid_t> savers, loaders;
+  for (int k = 0; k < 3; ++k) savers.push_back(child(true, 15));
+  for (int k = 0; k < 2; ++k) loaders.push_back(child(false, 30));
+  auto failures_of = [](pid_t pid) {
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 1000;
+  };
+  for (pid_t p : savers) CHECK(failures_of(p) == 0);
+  for (pid_t p : loaders) CHECK(failures_of(p) == 0);
+  CHECK(PoseDatabase::load(path).sample_count() == db.sample_count());
+  // Only the cache is left in the folder: no temporary of any save.
+  const std::filesystem::path file(path);
+  int others = 0;
+  for (const auto& e : std::filesystem::directory_iterator(file.parent_path()))
+    others += e.path().filename().string().rfind(".posegraft-", 0) == 0 ||
+              e.path().filename().string().rfind(file.filename().string() + ".", 0) == 0;
+  CHECK(others == 0);
+  std::remove(path.c_str());
+}
+
+TEST_CASE("save never writes through a symlink planted beside the cache", "[database][cache]") {
+  const PoseDatabase& db = small_db();
+  const std::string path = temp_path("planted.pgdb"), victim = temp_path("victim.txt");
+  write_all(victim, {'k', 'e', 'e', 'p'});
+  std::remove((path + ".tmp").c_str());
+  std::filesystem::create_symlink(victim, path + ".tmp");  // the name the old save used
+  db.save(path);
+  CHECK(read_all(victim) == std::vector<char>{'k', 'e', 'e', 'p'});
+  CHECK(PoseDatabase::load(path).sample_count() == db.sample_count());
+  // A cache path that is a directory is refused, and nothing is left beside it.
+  const std::string folder = temp_path("folder.pgdb");
+  std::filesystem::create_directory(folder);
+  CHECK_THROWS_WITH(db.save(folder), Catch::StartsWith(folder) && Catch::Contains("refusing to replace a directory"));
+  CHECK(std::filesystem::is_empty(folder));
+  std::filesystem::remove(folder);
+  std::remove((path + ".tmp").c_str());
+  std::remove(path.c_str());
+  std::remove(victim.c_str());
 }

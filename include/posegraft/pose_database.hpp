@@ -69,6 +69,7 @@
 #pragma once
 
 #include "posegraft/config.hpp"
+#include "posegraft/detail/atomic_file.hpp"
 #include "posegraft/detail/math.hpp"
 #include "posegraft/error.hpp"
 #include "posegraft/motion.hpp"
@@ -193,7 +194,10 @@ class PoseDatabase {
 
   /// Reads a cache written by save(). Throws posegraft::Error (see header comment).
   static PoseDatabase load(const std::string& cache_path);
-  /// Writes the cache atomically (temporary file + rename). Throws posegraft::Error.
+  /// Writes the cache atomically: a temporary file of its own in the same folder
+  /// (O_EXCL, random name), renamed over `cache_path`; concurrent saves and loads of
+  /// one path are safe (each load sees one complete file). Throws posegraft::Error
+  /// (disk full, `cache_path` a directory or device, ...); the temporary is removed then.
   void save(const std::string& cache_path) const;
 
   const Skeleton& skeleton() const noexcept { return skeleton_; }
@@ -818,24 +822,18 @@ inline void PoseDatabase::save(const std::string& path) const {
   at = detail::kCacheHeaderBytes;
   h.header_checksum = detail::checksum64(&h, 120, 0);
 
-  const std::string tmp = path + ".tmp";
-  std::FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) throw Error(path, 0, "pose database cache: cannot open '" + tmp + "' for writing");
-  bool ok = std::fwrite(&h, sizeof h, 1, f) == 1;
+  // A temporary of its own beside the cache (O_EXCL, random name), renamed into place:
+  // concurrent saves of one cache each rename a complete file, a concurrent load sees
+  // the old or a new complete file, and a symlink planted at a predictable name is
+  // never written through (detail/atomic_file.hpp).
+  detail::AtomicFile out(path);
+  out.write(&h, sizeof h);
   for (const Piece& p : pieces) {
-    if (ok && p.offset > at) ok = std::fwrite(zeros, 1, static_cast<std::size_t>(p.offset - at), f) == p.offset - at;
-    if (ok && p.bytes) ok = std::fwrite(p.data, 1, p.bytes, f) == p.bytes;
+    if (p.offset > at) out.write(zeros, static_cast<std::size_t>(p.offset - at));
+    if (p.bytes) out.write(p.data, p.bytes);
     at = p.offset + p.bytes;
   }
-  ok = (std::fclose(f) == 0) && ok;
-  if (!ok) {
-    std::remove(tmp.c_str());
-    throw Error(path, 0, "pose database cache: write failed (disk full?)");
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw Error(path, 0, "pose database cache: cannot rename the temporary file into place");
-  }
+  out.commit();
 }
 
 inline PoseDatabase PoseDatabase::load(const std::string& path) {
