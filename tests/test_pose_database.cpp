@@ -2,11 +2,14 @@
 // mirror, root, provenance, successors), binary cache round trip and damage.
 #include <posegraft/io/bvh.hpp>
 #include <posegraft/layouts.hpp>
+#include <posegraft/limit_table.hpp>
+#include <posegraft/pipeline.hpp>
 #include <posegraft/pose_database.hpp>
 #include <posegraft/retarget.hpp>
 
 #include <catch2/catch.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -415,4 +418,41 @@ TEST_CASE("save never writes through a symlink planted beside the cache", "[data
   std::remove((path + ".tmp").c_str());
   std::remove(path.c_str());
   std::remove(victim.c_str());
+}
+
+TEST_CASE("A loaded cache does not depend on its file: truncated while a stream runs", "[database][cache]") {
+  const PoseDatabase& db = small_db();
+  const std::string path = temp_path("truncated-under-a-stream.pgdb");
+  db.save(path);
+  // In a child, which a mapping of the file killed with SIGBUS: load, start a stream,
+  // truncate the file (another process rewriting the cache in place), then read every
+  // row and rotation and run frames whose missing joints make the pipeline search.
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const PoseDatabase loaded = PoseDatabase::load(path);
+    Pipeline<> pipeline(loaded, LimitTable::defaults_for(loaded.skeleton()));
+    if (::truncate(path.c_str(), 0) != 0) ::_exit(4);
+    double sum = 0.0;
+    for (int s = 0; s < loaded.sample_count(); ++s) {
+      for (int d = 0; d < loaded.feature_stride(); ++d) sum += loaded.feature_row(s)[d];
+      for (int j = 0; j < loaded.joint_count(); ++j) sum += loaded.sample_rotations(s)[j].w;
+    }
+    Frame frame(loaded.joint_count());
+    for (int f = 0; f < 90; ++f) {
+      const glm::quat* q = loaded.sample_rotations((f * 37) % loaded.sample_count());
+      frame.time_s = f / 30.0;
+      for (int j = 0; j < loaded.joint_count(); ++j) {
+        frame.pose.local_rotations[static_cast<std::size_t>(j)] = q[j];
+        frame.state[static_cast<std::size_t>(j)] = (f >= 30 && j >= 4 && j < 12) ? JointState::missing : JointState::tracked;
+      }
+      sum += pipeline.process(frame).pose.local_rotations[5].w;
+    }
+    ::_exit(std::isfinite(sum) ? 0 : 3);
+  }
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  INFO("wait status " << status << (WIFSIGNALED(status) ? ", killed by signal " + std::to_string(WTERMSIG(status)) : ""));
+  CHECK(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) == 0);
+  std::remove(path.c_str());
 }

@@ -54,15 +54,16 @@
 //   P  provenance, per sample i32 clip, i32 frame, i32 flags (bit 0 = mirrored)
 //   S  successors, per sample i32
 // Every size is checked against limits and against the file size before anything
-// is mapped or allocated; a wrong magic, version or byte order, a truncated or
+// is allocated; a wrong magic, version or byte order, a truncated or
 // over-long file, a checksum mismatch or inconsistent content (successor or clip
 // index out of range, non-unit rotation, feature-joint list, a feature row that is
 // not exactly the features of its rotations) throws posegraft::Error
-// naming the file and the problem. On POSIX systems load() maps the file read-only
-// (mmap) and the database reads rotations and rows from the mapping: loading costs
-// one checksum pass over the file, not an allocation and copy of ~1 KB per sample
-// (on this machine first-touch page faults of fresh memory cost ~7 s per GB,
-// docs/database.md). Elsewhere the file is read into one aligned buffer.
+// naming the file and the problem. load() copies the whole file into one read-only
+// block of memory (anonymous pages, pre-faulted with MAP_POPULATE on Linux) and the
+// database reads rotations and rows from that copy: nothing a loaded database does
+// depends on the file afterwards (a file mapping died of SIGBUS on the per-frame path
+// when the file was truncated under a running stream). Cost: ~0.3 s per GB for the
+// copy on top of the checks (docs/benchmarks.md#loading).
 //
 // Thread safety: a const PoseDatabase may be read by any number of threads. build,
 // load and assignment are setup-time operations and not safe against readers.
@@ -152,21 +153,22 @@ using aligned_vector = std::vector<T, AlignedAllocator<T>>;
 
 std::uint64_t checksum64(const void* data, std::size_t bytes, std::uint64_t seed) noexcept;
 
-/// A whole file, read-only, 64-byte aligned in memory: mmap on POSIX, else read
-/// into one aligned buffer. Throws posegraft::Error when it cannot.
-class MappedFile {
+/// A whole file copied into memory, read-only, 64-byte aligned (on POSIX anonymous
+/// pages from mmap, else one aligned buffer). Never a
+/// mapping of the file itself. Throws posegraft::Error when it cannot.
+class FileCopy {
  public:
-  explicit MappedFile(const std::string& path);
-  ~MappedFile();
-  MappedFile(const MappedFile&) = delete;
-  MappedFile& operator=(const MappedFile&) = delete;
+  explicit FileCopy(const std::string& path);
+  ~FileCopy();
+  FileCopy(const FileCopy&) = delete;
+  FileCopy& operator=(const FileCopy&) = delete;
   const unsigned char* data() const noexcept { return data_; }
   std::size_t size() const noexcept { return size_; }
 
  private:
   const unsigned char* data_ = nullptr;
   std::size_t size_ = 0;
-  bool mapped_ = false;
+  bool anonymous_pages_ = false;  // from mmap (POSIX), else operator new
 };
 }  // namespace detail
 
@@ -256,9 +258,10 @@ class PoseDatabase {
   /// The rotation about world +Y (heading) of a root rotation: root = heading * rest.
   static glm::quat heading(const glm::quat& root_rotation) noexcept;
 
-  /// Bytes held: owned arrays, or the mapped cache file (mapped_bytes()).
+  /// Bytes held: owned arrays, or the copy of the cache file (mapped_bytes()).
   std::size_t memory_bytes() const noexcept;
-  /// Bytes of the cache file this database reads from (0 when built in memory).
+  /// Bytes of the in-memory copy of the cache file this database reads from (0 when
+  /// built in memory). The name is historical: the file is no longer mapped.
   std::size_t mapped_bytes() const noexcept;
 
   PoseDatabase(const PoseDatabase& other) { *this = other; }
@@ -279,12 +282,12 @@ class PoseDatabase {
   std::vector<int> feature_joints_;
   std::vector<int> joint_block_;
   std::vector<glm::quat> constant_rotation_;
-  // Per-sample arrays: owned (built) or inside the mapped cache file (loaded).
+  // Per-sample arrays: owned (built) or inside the copy of the cache file (loaded).
   std::vector<glm::quat> own_rotations_;
   std::vector<std::int32_t> own_provenance_;  // 3 per sample: clip, frame, flags
   std::vector<int> own_successors_;
   detail::aligned_vector<float> own_features_;
-  std::shared_ptr<const detail::MappedFile> file_;
+  std::shared_ptr<const detail::FileCopy> file_;
   const glm::quat* rot_ = nullptr;
   const std::int32_t* prov_ = nullptr;
   const int* next_ = nullptr;
@@ -605,7 +608,7 @@ inline PoseDatabase& PoseDatabase::operator=(const PoseDatabase& o) {
   own_successors_ = o.own_successors_;
   own_features_ = o.own_features_;
   file_ = o.file_;
-  if (file_) {  // views into the shared read-only mapping stay valid
+  if (file_) {  // views into the shared read-only copy of the file stay valid
     rot_ = o.rot_;
     prov_ = o.prov_;
     next_ = o.next_;
@@ -841,7 +844,7 @@ inline PoseDatabase PoseDatabase::load(const std::string& path) {
   static_assert(sizeof(glm::quat) == 16 && alignof(glm::quat) <= 64, "unexpected glm::quat layout");
   if (!detail::host_is_little_endian())
     throw Error(path, 0, "pose database cache: reading on a big-endian host is not supported (the format is little-endian)");
-  auto file = std::make_shared<const detail::MappedFile>(path);
+  auto file = std::make_shared<const detail::FileCopy>(path);
   const std::size_t size = file->size();
   if (size < detail::kCacheHeaderBytes)
     throw Error(path, 0, "pose database cache: file is " + std::to_string(size) +
@@ -927,7 +930,7 @@ inline PoseDatabase PoseDatabase::load(const std::string& path) {
   } catch (const Error& e) {
     throw Error(path, 0, std::string("pose database cache: invalid skeleton: ") + e.what());
   }
-  // The views point into the mapping (64-byte aligned sections).
+  // The views point into the file's copy (64-byte aligned sections).
   db.file_ = file;
   db.sample_count_ = static_cast<int>(h.sample_count);
   db.stride_ = static_cast<int>(h.feature_stride);
@@ -999,31 +1002,53 @@ inline PoseDatabase PoseDatabase::load(const std::string& path) {
 
 namespace detail {
 
-inline MappedFile::MappedFile(const std::string& path) {
+inline FileCopy::FileCopy(const std::string& path) {
 #if defined(__unix__) || defined(__APPLE__)
-  const int fd = ::open(path.c_str(), O_RDONLY);
-  if (fd < 0) throw Error(path, 0, "pose database cache: cannot open file");
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw Error(path, 0, std::string("pose database cache: cannot open file: ") + std::strerror(errno));
   struct stat st;
-  if (::fstat(fd, &st) != 0) {
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
     ::close(fd);
-    throw Error(path, 0, "pose database cache: cannot stat file");
+    throw Error(path, 0, "pose database cache: not a regular file");
   }
   size_ = static_cast<std::size_t>(st.st_size);
   if (size_ > 0) {
+    // A private copy in anonymous memory, so that nothing on the per-frame path reads
+    // the file: a mapping of the file died of SIGBUS in the search when the file was
+    // truncated while a stream ran. MAP_POPULATE (Linux) faults the pages in with one
+    // call, faster than one fault per page during the read (docs/benchmarks.md#loading:
+    // 1 GB copied in ~0.3 s; huge pages were slower on the machine measured).
 #ifdef MAP_POPULATE
-    // Linux: map every page of the (usually cached) file now, in one kernel call,
-    // instead of one minor fault per 4 KB page during the checksum pass (~4x faster).
-    const int flags = MAP_PRIVATE | MAP_POPULATE;
+    const int flags = MAP_PRIVATE | MAP_ANONYMOUS | MAP_POPULATE;
 #else
-    const int flags = MAP_PRIVATE;
+    const int flags = MAP_PRIVATE | MAP_ANONYMOUS;
 #endif
-    void* p = ::mmap(nullptr, size_, PROT_READ, flags, fd, 0);
+    void* p = ::mmap(nullptr, size_, PROT_READ | PROT_WRITE, flags, -1, 0);
     if (p == MAP_FAILED) {
       ::close(fd);
-      throw Error(path, 0, "pose database cache: cannot map file");
+      throw Error(path, 0, "pose database cache: cannot allocate " + std::to_string(size_) + " bytes for the file");
     }
-    data_ = static_cast<const unsigned char*>(p);
-    mapped_ = true;
+    auto* out = static_cast<unsigned char*>(p);
+    std::size_t got = 0;
+    int error_number = 0;
+    while (got < size_) {
+      const ssize_t n = ::read(fd, out + got, size_ - got);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) {
+        error_number = n < 0 ? errno : 0;
+        break;
+      }
+      got += static_cast<std::size_t>(n);
+    }
+    if (got < size_) {
+      ::munmap(p, size_);
+      ::close(fd);
+      throw Error(path, 0, error_number ? std::string("pose database cache: read error: ") + std::strerror(error_number)
+                                        : std::string("pose database cache: the file shrank while it was read"));
+    }
+    ::mprotect(p, size_, PROT_READ);  // read-only from here on, as the file was
+    data_ = out;
+    anonymous_pages_ = true;
   }
   ::close(fd);
 #else
@@ -1048,9 +1073,9 @@ inline MappedFile::MappedFile(const std::string& path) {
 #endif
 }
 
-inline MappedFile::~MappedFile() {
+inline FileCopy::~FileCopy() {
 #if defined(__unix__) || defined(__APPLE__)
-  if (mapped_) ::munmap(const_cast<unsigned char*>(data_), size_);
+  if (anonymous_pages_) ::munmap(const_cast<unsigned char*>(data_), size_);
 #else
   ::operator delete(const_cast<unsigned char*>(data_), std::align_val_t(64));
 #endif
