@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <random>
@@ -640,6 +641,9 @@ TEST_CASE("BVH malformed inputs: each names file, line and what was expected", "
       {"frames_missing.bvh", erase_line(L, 17), 17, "expected 'Frames:', found 'Frame'"},
       {"frame_time_zero.bvh", edit(L, 18, "Frame Time: 0"), 18, "frame time must be positive"},
       {"frame_time_missing.bvh", edit(L, 18, "Frame Time:"), 18, "expected the frame time in seconds on this line"},
+      {"frame_time_1e-9.bvh", edit(L, 18, "Frame Time: 1e-9"), 18, "frame time 1e-09 s is a frame rate of 1e+09 Hz: expected 1 to 1000 Hz (Frame Time 0.001 to 1 s)"},
+      {"frame_time_1e-300.bvh", edit(L, 18, "Frame Time: 1e-300"), 18, "frame time 1e-300 s is a frame rate of 1e+300 Hz"},
+      {"frame_time_slow.bvh", edit(L, 18, "Frame Time: 2"), 18, "frame time 2 s is a frame rate of 0.5 Hz: expected 1 to 1000 Hz"},
       {"duplicate_joint.bvh", edit(L, 6, "  JOINT Hips"), 6, "duplicate joint name 'Hips' (first defined at line 2)"},
       {"missing_open_brace.bvh", erase_line(L, 7), 7, "expected '{' opening joint 'Spine', found 'OFFSET'"},
       {"missing_close_brace.bvh", erase_line(L, 15), 15, "unexpected 'MOTION': expected OFFSET, CHANNELS, JOINT, End Site or '}' in joint 'Hips'"},
@@ -658,7 +662,7 @@ TEST_CASE("BVH malformed inputs: each names file, line and what was expected", "
       {"no_channels.bvh", "HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 0\n}\nMOTION\nFrames: 0\nFrame Time: 0.1\n", 7, "the hierarchy has no channels"},
   };
   for (const auto& c : cases) check_error(c.name, c.text, c.line, c.message);
-  CHECK(cases.size() == 40);
+  CHECK(cases.size() == 43);
 }
 
 TEST_CASE("BVH malformed files on disk (tests/data/malformed)", "[bvh][malformed]") {
@@ -773,4 +777,30 @@ TEST_CASE("BVH reader never crashes: every truncation and random byte damage", "
       CHECK(std::string(e.what()).rfind("damaged.bvh", 0) == 0);
     }
   }
+}
+
+TEST_CASE("BVH frame time: 1 to 1000 Hz accepted at both ends", "[bvh]") {
+  const auto L = base_lines();
+  for (const char* frame_time : {"0.001", "1", "0.0083333"}) {
+    INFO(frame_time);
+    const io::BvhFile f = io::parse_bvh(edit(L, 18, std::string("Frame Time: ") + frame_time), "rate.bvh");
+    CHECK(f.motion.frame_time_s == std::stod(frame_time));
+  }
+  CHECK_THROWS_WITH(io::parse_bvh(edit(L, 18, "Frame Time: 0.000999"), "rate.bvh"), Catch::StartsWith("rate.bvh:18: frame time"));
+  CHECK_THROWS_WITH(io::parse_bvh(edit(L, 18, "Frame Time: 1.001"), "rate.bvh"), Catch::StartsWith("rate.bvh:18: frame time"));
+}
+
+TEST_CASE("resample guards its arguments before allocating", "[motion]") {
+  const auto L = base_lines();
+  Motion m = io::parse_bvh(join(L), "m.bvh").motion;
+  CHECK(resample(m, 1000.0).frame_count() >= 2);
+  CHECK(resample(m, 1.0).frame_count() >= 1);
+  for (const double rate : {1e9, 1e300, 0.5, 0.0, -30.0, std::nan(""), HUGE_VAL}) {
+    INFO(rate);
+    CHECK_THROWS_WITH(resample(m, rate), Catch::StartsWith("m.bvh: resample: frame rate") && Catch::Contains("outside 1..1000 Hz"));
+  }
+  m.frame_time_s = 1e300;  // built in code: a duration of 1e300 s
+  CHECK_THROWS_WITH(resample(m, 30.0), Catch::Contains("more than 2^31 - 1 frames"));
+  m.frame_time_s = std::nan("");
+  CHECK_THROWS_WITH(resample(m, 30.0), Catch::Contains("frame time must be finite and positive"));
 }

@@ -190,6 +190,12 @@ TEST_CASE("Kinect v2 malformed rows: each names file, line and field", "[kinect2
   check_error("many.csv", two(b + "7,"), 2, "expected 101 values");
   check_error("backwards.csv", two(row(999)), 2, "field 1 (timestamp): timestamp 999 does not increase (previous line: 1000)");
   check_error("repeat.csv", two(row(1000)), 2, "timestamp 1000 does not increase");
+  check_error("ticks_1_apart.csv", two(row(1001)), 2,
+              "field 1 (timestamp): timestamp 1001 is only 1 ticks after the previous line's: a frame rate above 1000 Hz");
+  check_error("ticks_9999_apart.csv", two(row(10999)), 2, "timestamp 10999 is only 9999 ticks after the previous line's");
+  check_error("below_1_hz.csv", two(row(1000 + 20000000)), 2, "2 frames over 2 s: a mean frame rate below 1 Hz");
+  CHECK(io::parse_kinect2_csv(two(row(11000)), "1khz.csv").size() == 2);      // 1 ms apart: 1000 Hz
+  CHECK(io::parse_kinect2_csv(two(row(10001000)), "1hz.csv").size() == 2);    // 1 s apart: 1 Hz
   check_error("negative.csv", "\n" + row(-5) + "\n", 2, "field 1 (timestamp): expected a non-negative whole number of 100-ns ticks, found '-5'");
   check_error("header.csv", "time,SpineBase_X\n" + a + "\n", 1, "expected 101 values");
   const std::string path = (fs::path(POSEGRAFT_TEST_SOURCE_DIR) / "data" / "malformed" / "kinect2_truncated.csv").string();

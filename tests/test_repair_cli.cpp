@@ -438,7 +438,20 @@ TEST_CASE("posegraft-repair rejects bad input with one clear line and no output"
   const fs::path bad_bvh = w.dir / "bad.bvh", bad_states = w.dir / "bad_states.csv";
   std::string truncated = slurp(w.input);
   truncated.resize(truncated.size() / 2);
+  std::string fast = slurp(w.input);  // Frame Time: 1e-9 asked the database for 3.7 TB
+  const std::size_t frame_time_at = fast.find("Frame Time:");
+  const long long frame_time_line = 1 + std::count(fast.begin(), fast.begin() + static_cast<std::ptrdiff_t>(frame_time_at), '\n');
+  fast.replace(frame_time_at, fast.find('\n', frame_time_at) - frame_time_at, "Frame Time: 1e-9");
+  const std::string kinect_text = slurp(fs::path(POSEGRAFT_SAMPLE_DATA_DIR) / "kinect" / "Ges01_wavehand.csv");
+  const std::string kinect_line = kinect_text.substr(0, kinect_text.find('\n') + 1);
+  const std::size_t comma = kinect_line.find(',');  // the first line again, its ticks 1 later
+  const std::string kinect = kinect_line + std::to_string(std::stoll(kinect_line.substr(0, comma)) + 1) + kinect_line.substr(comma);
   const std::vector<Case> cases = {
+      {"Frame Time: 1e-9", "--database \"" + w.db.string() + "\" --input \"" + bad_bvh.string() + "\"" + out_arg, fast, "bad.bvh",
+       1, {"bad.bvh:" + std::to_string(frame_time_line) + ":", "frame rate of 1e+09 Hz"}},
+      {"Kinect ticks 1 apart", "--database \"" + w.db.string() + "\" --input \"" + (w.dir / "bad.csv").string() +
+                                   "\" --input-format kinect2-csv" + out_arg,
+       kinect, "bad.csv", 1, {"bad.csv:2:", "above 1000 Hz"}},
       {"no --input", "--database \"" + w.db.string() + "\"" + out_arg, "", "", 2, {"--input is required"}},
       {"unknown option", w.base() + out_arg + " --frobnicate", "", "", 2, {"unknown option '--frobnicate'"}},
       {"input file missing", "--database \"" + w.db.string() + "\" --input \"" + (w.dir / "nope.bvh").string() + "\"" + out_arg,

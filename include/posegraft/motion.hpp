@@ -17,6 +17,20 @@
 
 namespace posegraft {
 
+/// The frame rates posegraft accepts from a recording, 1 to 1000 Hz: what depth sensors
+/// (Kinect v2 30 Hz, Azure Kinect 5-30 Hz) and motion-capture systems (CMU 120 Hz, up to
+/// some hundred Hz) produce. A rate outside is a damaged or wrong file, and it would
+/// drive the database's resampling to the input's rate to an absurd size (`Frame Time:
+/// 1e-9` asked for a 3.7 TB database). The BVH and Kinect v2 readers refuse such rates
+/// with the file and line, and resample() refuses them too.
+inline constexpr double kMinFrameRateHz = 1.0;
+inline constexpr double kMaxFrameRateHz = 1000.0;
+
+/// True when 1 / frame_time_s is within [kMinFrameRateHz, kMaxFrameRateHz].
+inline bool plausible_frame_time(double frame_time_s) noexcept {
+  return frame_time_s >= 1.0 / kMaxFrameRateHz && frame_time_s <= 1.0 / kMinFrameRateHz;  // NaN fails
+}
+
 struct Motion {
   Skeleton skeleton;
   /// Time between consecutive frames, seconds.
@@ -54,17 +68,27 @@ inline Pose sample_motion(const Motion& motion, double t_s) {
 
 /// The motion resampled to `frame_rate_hz` (e.g. 120 fps CMU capture to a 30 fps
 /// sensor rate), by sample_motion() at the new frame times. Throws posegraft::Error
-/// for a non-positive rate or an empty motion.
+/// for a rate outside [kMinFrameRateHz, kMaxFrameRateHz], a motion whose own frame time
+/// is not finite and positive, an empty motion, or a result of more than 2^31 - 1
+/// frames -- all checked before anything is allocated.
 inline Motion resample(const Motion& motion, double frame_rate_hz) {
-  if (!(frame_rate_hz > 0.0) || !std::isfinite(frame_rate_hz))
-    throw Error(motion.source, 0, "resample: frame rate must be positive, got " + std::to_string(frame_rate_hz));
+  if (!(frame_rate_hz >= kMinFrameRateHz && frame_rate_hz <= kMaxFrameRateHz))
+    throw Error(motion.source, 0, "resample: frame rate " + std::to_string(frame_rate_hz) + " Hz outside " +
+                                      std::to_string(static_cast<int>(kMinFrameRateHz)) + ".." +
+                                      std::to_string(static_cast<int>(kMaxFrameRateHz)) + " Hz");
+  if (!(motion.frame_time_s > 0.0) || !std::isfinite(motion.frame_time_s))
+    throw Error(motion.source, 0, "resample: the motion's frame time must be finite and positive");
   if (motion.frames.empty()) throw Error(motion.source, 0, "resample: motion has no frames");
+  const double duration = motion.duration_s();
+  const double frames = std::floor(duration * frame_rate_hz + 1e-6) + 1.0;
+  if (!(frames <= 2147483647.0))
+    throw Error(motion.source, 0, "resample: " + std::to_string(duration) + " s at " + std::to_string(frame_rate_hz) +
+                                      " Hz would be more than 2^31 - 1 frames");
   Motion out;
   out.skeleton = motion.skeleton;
   out.source = motion.source;
   out.frame_time_s = 1.0 / frame_rate_hz;
-  const double duration = motion.duration_s();
-  const auto count = static_cast<std::size_t>(std::floor(duration * frame_rate_hz + 1e-6)) + 1;
+  const auto count = static_cast<std::size_t>(frames);
   out.frames.reserve(count);
   for (std::size_t k = 0; k < count; ++k) out.frames.push_back(sample_motion(motion, static_cast<double>(k) * out.frame_time_s));
   return out;

@@ -20,7 +20,7 @@ void check_motion(const io::BvhFile& b, const std::string& what) {
   const int n = m.skeleton.joint_count();
   FUZZ_CHECK(n >= 1 && n <= kMaxJoints, what + ": joint count " + std::to_string(n));
   FUZZ_CHECK(static_cast<int>(b.layout.channels.size()) == n, what + ": layout channels do not match the skeleton");
-  FUZZ_CHECK(m.frame_time_s > 0.0 && std::isfinite(m.frame_time_s), what + ": frame time " + fuzz::str(m.frame_time_s));
+  FUZZ_CHECK(plausible_frame_time(m.frame_time_s), what + ": frame time " + fuzz::str(m.frame_time_s) + " outside 1..1000 Hz");
   FUZZ_CHECK(b.layout.unit_scale_m > 0.0 && std::isfinite(b.layout.unit_scale_m), what + ": unit scale");
   const std::size_t extra = static_cast<std::size_t>(b.layout.joint_position_channel_count());
   FUZZ_CHECK(b.layout.joint_position_values.size() == extra * m.frames.size(),

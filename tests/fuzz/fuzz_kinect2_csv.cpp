@@ -4,8 +4,8 @@
 // the round trip goes through a canonical re-emission written here: ticks from
 // time_s (the first frame at tick 0), positions in shortest float text, states as
 // digits. Accepted input must give finite positions, states in range, a first time
-// of 0 and strictly increasing times, and the re-emitted text must read back to
-// exactly the same frames.
+// of 0, times at least 1 ms apart (at most 1000 Hz) and a mean rate of at least 1 Hz,
+// and the re-emitted text must read back to exactly the same frames.
 // Rejected input: posegraft::Error naming the input.
 #include "fuzz_support.hpp"
 
@@ -55,9 +55,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const std::string at = "frame " + std::to_string(f);
     FUZZ_CHECK(std::isfinite(k.time_s), at + ": time not finite");
     if (f == 0) FUZZ_CHECK(k.time_s == 0.0, at + ": first time is " + fuzz::str(k.time_s) + ", not 0");
-    if (f > 0)
-      FUZZ_CHECK(k.time_s > first[f - 1].time_s, at + ": time " + fuzz::str(k.time_s) + " does not increase (previous " +
-                                                     fuzz::str(first[f - 1].time_s) + ")");
+    if (f > 0)  // at most 1000 Hz: 10000 ticks apart (the difference of two rounded times)
+      FUZZ_CHECK(k.time_s - first[f - 1].time_s >= 1e-3 * (1.0 - 1e-6), at + ": time " + fuzz::str(k.time_s) +
+                                                                          " less than 1 ms after the previous " +
+                                                                          fuzz::str(first[f - 1].time_s));
     for (int j = 0; j < io::kKinect2JointCount; ++j) {
       const auto ju = static_cast<std::size_t>(j);
       FUZZ_CHECK(fuzz::finite(k.position_m[ju]), at + ": position not finite");
@@ -65,6 +66,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       FUZZ_CHECK(st >= 0 && st <= 2, at + ": state out of range");
     }
   }
+  if (first.size() > 1)  // a mean rate of at least 1 Hz
+    FUZZ_CHECK(first.back().time_s <= static_cast<double>(first.size() - 1),
+               std::to_string(first.size()) + " frames over " + fuzz::str(first.back().time_s) + " s: below 1 Hz");
   std::vector<io::Kinect2Frame> second;
   try {
     second = io::parse_kinect2_csv(emit(first), "rewritten-kinect.csv");

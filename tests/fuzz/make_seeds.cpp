@@ -114,6 +114,11 @@ void bvh_seeds() {
   put("bvh", "bad_nan.bvh", small_head + "Frames: 1\nFrame Time: 0.01\n0 nan 0\n");
   put("bvh", "bad_huge_value.bvh", small_head + "Frames: 1\nFrame Time: 0.01\n0 1e300 0\n");
   put("bvh", "bad_frame_time.bvh", small_head + "Frames: 1\nFrame Time: -0.01\n0 0 0\n");
+  // Frame rates outside 1..1000 Hz (issue 23: Frame Time drove the database's resampling).
+  put("bvh", "bad_frame_time_1e-9.bvh", small_head + "Frames: 2\nFrame Time: 1e-9\n0 0 0\n1 1 1\n");
+  put("bvh", "bad_frame_time_1e-300.bvh", small_head + "Frames: 1\nFrame Time: 1e-300\n0 0 0\n");
+  put("bvh", "bad_frame_time_slow.bvh", small_head + "Frames: 1\nFrame Time: 1.5\n0 0 0\n");
+  put("bvh", "frame_time_1khz.bvh", small_head + "Frames: 2\nFrame Time: 0.001\n0 0 0\n1 1 1\n");
   put("bvh", "bad_extra_line.bvh", small_head + "Frames: 1\nFrame Time: 0.01\n0 0 0\n1 1 1\n");
   put("bvh", "bad_channel.bvh", "HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n CHANNELS 2 Xrotation Wrotation\n}\nMOTION\nFrames: 0\nFrame Time: 1\n");
   put("bvh", "bad_duplicate.bvh",
@@ -188,10 +193,15 @@ void kinect_seeds() {
   bad_state.replace(bad_state.rfind(",2"), 2, ",3");
   put("kinect2_csv", "bad_state.csv", bad_state);
   const std::string rest = line.substr(line.find(','));
-  // Ticks near the 2^62 limit: consecutive ticks must still give increasing times.
+  // Ticks near the 2^62 limit: consecutive ticks must still give increasing times (since
+  // issue 23 both are rejected: ticks 2 apart, and a mean rate far below 1 Hz).
   put("kinect2_csv", "ticks_span_limit.csv", "7" + rest + "1125899906842622" + rest + "1125899906842624" + rest);
   put("kinect2_csv", "bad_ticks_span.csv", "0" + rest + "4611686018427387903" + rest + "4611686018427387904" + rest);
   put("kinect2_csv", "bad_ticks_overflow.csv", "99999999999999999999999" + rest);
+  // Tick spacing: at least 1 ms (10000 ticks), a mean rate of at least 1 Hz (issue 23).
+  put("kinect2_csv", "bad_ticks_1_apart.csv", "1000" + rest + "1001" + rest);
+  put("kinect2_csv", "ticks_1ms_apart.csv", "1000" + rest + "11000" + rest + "21000" + rest);
+  put("kinect2_csv", "bad_mean_below_1hz.csv", "1000" + rest + "30001000" + rest);
 }
 
 void limit_seeds() {

@@ -511,6 +511,14 @@ inline BvhFile parse_bvh(std::string_view text, const std::string& name, const B
     lx.fail("expected 'Frame Time:', found " + quote(t));
   const double frame_time = lx.require_number_on_line("the frame time in seconds");
   if (!(frame_time > 0.0)) lx.fail("frame time must be positive, found " + std::to_string(frame_time));
+  if (!plausible_frame_time(frame_time)) {
+    std::string m = "frame time ";
+    detail::append_number(m, frame_time);
+    m += " s is a frame rate of ";
+    detail::append_number(m, 1.0 / frame_time);
+    m += " Hz: expected 1 to 1000 Hz (Frame Time 0.001 to 1 s)";
+    lx.fail(m);
+  }
   lx.require_line_end("the frame time");
   lx.skip_line();
 

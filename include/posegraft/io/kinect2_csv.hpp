@@ -4,8 +4,9 @@
 // Format: one line per frame, no header, comma separated, a trailing comma:
 //   ticks, then 25 x (X, Y, Z, TrackingState)   -> 101 values, 102 fields
 //   * ticks: timestamp in 100-ns Kinect ticks; only differences matter. Must
-//     strictly increase from line to line, and stay within 2^50 ticks (3.5 years)
-//     of the first line.
+//     increase by at least 10000 ticks (1 ms: at most 1000 Hz) from line to line,
+//     stay within 2^50 ticks (3.5 years) of the first line, and the mean rate
+//     over the file must be at least 1 Hz (kMinFrameRateHz, kMaxFrameRateHz).
 //   * joints in Kinect v2 JointType order (SpineBase 0 ... ThumbRight 24; names in
 //     kKinect2JointNames, the same as layouts::kinect_v2(), whose
 //     JointDesc::source_index is this order).
@@ -24,6 +25,7 @@
 
 #include "posegraft/error.hpp"
 #include "posegraft/io/text_file.hpp"
+#include "posegraft/motion.hpp"
 #include "posegraft/pose.hpp"
 
 #include <glm/glm.hpp>
@@ -37,6 +39,8 @@
 namespace posegraft::io {
 
 inline constexpr int kKinect2JointCount = 25;
+/// Consecutive timestamps at least 1 ms (10000 ticks) apart: at most kMaxFrameRateHz.
+inline constexpr long long kKinect2MinTickSpacing = 10000;
 
 /// Kinect v2 JointType names, in JointType order.
 inline constexpr std::array<const char*, kKinect2JointCount> kKinect2JointNames = {
@@ -71,7 +75,7 @@ inline std::vector<Kinect2Frame> parse_kinect2_csv(std::string_view text, const 
   std::string_view line;
   std::vector<std::string_view> fields;
   std::vector<Kinect2Frame> frames;
-  long long first_ticks = 0, previous_ticks = 0;
+  long long first_ticks = 0, previous_ticks = 0, last_line = 0;
   const auto describe = [](int k) {  // k: 0-based field index
     if (k == 0) return std::string("field 1 (timestamp)");
     const int j = (k - 1) / 4, c = (k - 1) % 4;
@@ -99,6 +103,10 @@ inline std::vector<Kinect2Frame> parse_kinect2_csv(std::string_view text, const 
       first_ticks = t;
     } else if (t <= previous_ticks) {
       fail(0, "timestamp " + std::string(fields[0]) + " does not increase (previous line: " + std::to_string(previous_ticks) + ")");
+    } else if (t - previous_ticks < kKinect2MinTickSpacing) {
+      fail(0, "timestamp " + std::string(fields[0]) + " is only " + std::to_string(t - previous_ticks) +
+                  " ticks after the previous line's: a frame rate above 1000 Hz (a Kinect v2 delivers 30 Hz, at "
+                  "least 10000 ticks = 1 ms apart expected)");
     }
     // Times are seconds since the first frame, in double: beyond 2^50 ticks (3.5 years)
     // consecutive ticks could round to the same time (fuzzing finding,
@@ -126,6 +134,14 @@ inline std::vector<Kinect2Frame> parse_kinect2_csv(std::string_view text, const 
       else fail(k, "expected a tracking state 0 (not tracked), 1 (inferred) or 2 (tracked), found " + quote(f));
     }
     frames.push_back(frame);
+    last_line = lines.number();
+  }
+  // The mean rate (what posegraft-repair resamples its database to) at least 1 Hz.
+  if (frames.size() > 1 && frames.back().time_s > static_cast<double>(frames.size() - 1) / kMinFrameRateHz) {
+    std::string m = std::to_string(frames.size()) + " frames over ";
+    append_number(m, frames.back().time_s, 6);
+    m += " s: a mean frame rate below 1 Hz (expected 1 to 1000 Hz; a Kinect v2 delivers 30 Hz)";
+    throw Error(name, last_line, m);
   }
   return frames;
 }
