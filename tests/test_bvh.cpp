@@ -4,6 +4,8 @@
 #include <posegraft/io/bvh.hpp>
 #include <posegraft/layouts.hpp>
 
+#include "test_support.hpp"
+
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -11,8 +13,13 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <random>
 #include <sstream>
+
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 using namespace posegraft;
 namespace fs = std::filesystem;
@@ -803,4 +810,72 @@ TEST_CASE("resample guards its arguments before allocating", "[motion]") {
   CHECK_THROWS_WITH(resample(m, 30.0), Catch::Contains("more than 2^31 - 1 frames"));
   m.frame_time_s = std::nan("");
   CHECK_THROWS_WITH(resample(m, 30.0), Catch::Contains("frame time must be finite and positive"));
+}
+
+namespace {
+
+/// A one-joint, one-channel BVH of `frames` motion lines "0" (2 bytes per frame).
+std::string one_channel_bvh(unsigned long long frames) {
+  std::string text = "HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n CHANNELS 1 Xrotation\n}\nMOTION\nFrames: " + std::to_string(frames) +
+                     "\nFrame Time: 0.01\n";
+  text.reserve(text.size() + 2 * frames);
+  for (unsigned long long f = 0; f < frames; ++f) text += "0\n";
+  return text;
+}
+
+/// Bytes of address space the process has mapped now (/proc/self/statm).
+unsigned long long address_space_bytes() {
+  std::ifstream statm("/proc/self/statm");
+  unsigned long long pages = 0;
+  statm >> pages;
+  return pages * static_cast<unsigned long long>(::sysconf(_SC_PAGESIZE));
+}
+
+}  // namespace
+
+TEST_CASE("BVH memory is bounded by the file: 16 x its size + 64 MiB", "[bvh][memory]") {
+  // The case: 2M one-channel frames in 4 MB took 2.1 GB.
+  const std::string huge = one_channel_bvh(2000000);
+  CHECK_THROWS_WITH(io::parse_bvh(huge, "huge.bvh"),
+                    Catch::StartsWith("huge.bvh:8: 'Frames: 2000000' would take 2080 MB in memory (1040 bytes per frame, 1 values") &&
+                        Catch::Contains("more than 16 x the file's 4000097 bytes + 64 MiB, so at most"));
+  // At the bound: read, and the frames take no more than promised.
+  const unsigned long long per_frame = sizeof(Pose);
+  unsigned long long n = io::kBvhMemoryAllowanceBytes / per_frame;
+  while ((n + 1) * per_frame <= io::kBvhMemoryFactor * one_channel_bvh(n + 1).size() + io::kBvhMemoryAllowanceBytes) n += 64;
+  while (n * per_frame > io::kBvhMemoryFactor * one_channel_bvh(n).size() + io::kBvhMemoryAllowanceBytes) --n;
+  const std::string at_bound = one_channel_bvh(n), beyond = one_channel_bvh(n + 1);
+  CHECK_THROWS_WITH(io::parse_bvh(beyond, "beyond.bvh"), Catch::Contains("at most " + std::to_string(n) + " frames"));
+  const io::BvhFile f = io::parse_bvh(at_bound, "at_bound.bvh");
+  CHECK(static_cast<unsigned long long>(f.motion.frame_count()) == n);
+  CHECK(f.motion.frames.capacity() * sizeof(Pose) <= io::kBvhMemoryFactor * at_bound.size() + io::kBvhMemoryAllowanceBytes);
+  // Both again in a child whose address space may grow by only the promise (plus 16 MiB
+  // for the allocator): the refusal must come before any large allocation, and the
+  // file at the bound must fit. (Not under AddressSanitizer, which maps terabytes.)
+  if (!test_support::kSanitized) {
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      const unsigned long long limit =
+          address_space_bytes() + io::kBvhMemoryFactor * at_bound.size() + io::kBvhMemoryAllowanceBytes + (16ULL << 20);
+      const rlimit r{static_cast<rlim_t>(limit), static_cast<rlim_t>(limit)};
+      ::setrlimit(RLIMIT_AS, &r);
+      try {
+        (void)io::parse_bvh(huge, "huge.bvh");
+        ::_exit(3);
+      } catch (const Error&) {
+      } catch (...) {
+        ::_exit(4);  // bad_alloc: the refusal came too late
+      }
+      try {
+        if (static_cast<unsigned long long>(io::parse_bvh(at_bound, "at_bound.bvh").motion.frame_count()) != n) ::_exit(5);
+      } catch (...) {
+        ::_exit(6);
+      }
+      ::_exit(0);
+    }
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    CHECK(WIFEXITED(status));
+    CHECK(WEXITSTATUS(status) == 0);
+  }
 }

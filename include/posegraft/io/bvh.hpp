@@ -104,6 +104,15 @@ BvhFile read_bvh(const std::string& path, const BvhReadOptions& options = {});
 /// Parses BVH text; `name` is used as the file name in error messages and as Motion::source.
 BvhFile parse_bvh(std::string_view text, const std::string& name, const BvhReadOptions& options = {});
 
+/// Memory bound of the reader: the frames of a file of S bytes take at most
+/// kBvhMemoryFactor x S + kBvhMemoryAllowanceBytes (every frame is a fixed-size Pose of
+/// about 1 KB, however few channels it has in the file); a `Frames:` count beyond that
+/// is refused before anything is allocated. A frame of C values needs at least 2C bytes
+/// of the file, so skeletons of 44 or more channels never reach the bound (CMU files
+/// have 96 or more); any file may hold 64k frames.
+inline constexpr unsigned long long kBvhMemoryFactor = 16;
+inline constexpr unsigned long long kBvhMemoryAllowanceBytes = 64ULL << 20;
+
 /// Root: Xposition Yposition Zposition Zrotation Xrotation Yrotation; every other
 /// joint: Zrotation Xrotation Yrotation; centimetres (the most common BVH habit).
 BvhLayout default_bvh_layout(const Skeleton& skeleton);
@@ -583,9 +592,22 @@ inline BvhFile parse_bvh(std::string_view text, const std::string& name, const B
   }
 
   // A Pose is ~1 KB whatever the joint count, much more than the few bytes a
-  // small-skeleton frame needs in the file: reserve at most a modest number of
-  // frames up front and let the vector grow with the lines actually read.
-  const auto reserve_frames = static_cast<std::size_t>(frames < 65536 ? frames : 65536);
+  // small-skeleton frame needs in the file: bound the memory by the file's size
+  // (kBvhMemoryFactor), then reserve exactly what the count announces.
+  {
+    const unsigned long long per_frame = sizeof(Pose) + 8ULL * static_cast<unsigned long long>(extra_count);
+    const unsigned long long budget = kBvhMemoryFactor * static_cast<unsigned long long>(text.size()) + kBvhMemoryAllowanceBytes;
+    if (frames > budget / per_frame) {
+      std::string m = "'Frames: " + std::to_string(frames) + "' would take ";
+      detail::append_number(m, static_cast<double>(frames) * static_cast<double>(per_frame) / 1e6, 4);
+      m += " MB in memory (" + std::to_string(per_frame) + " bytes per frame, " + std::to_string(channel_count) +
+           " values each in the file): more than " + std::to_string(kBvhMemoryFactor) + " x the file's " +
+           std::to_string(text.size()) + " bytes + 64 MiB, so at most " + std::to_string(budget / per_frame) +
+           " frames are read from a file of this size";
+      throw Error(name, frames_line, m);
+    }
+  }
+  const auto reserve_frames = static_cast<std::size_t>(frames);
   out.motion.frames.reserve(reserve_frames);
   if (extra_count > 0) out.layout.joint_position_values.reserve(reserve_frames * static_cast<std::size_t>(extra_count));
   std::vector<double> values(static_cast<std::size_t>(channel_count));
