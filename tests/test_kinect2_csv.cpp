@@ -234,3 +234,28 @@ TEST_CASE("Kinect v2 reader never crashes: truncations and random byte damage", 
     }
   }
 }
+
+TEST_CASE("Kinect v2: two people interleaved in one file are refused (no body id to split by)", "[kinect2][malformed]") {
+  // Two real recordings, the person at ~2.7 m and the one at ~1 m, line by line, 60 Hz
+  // ticks: a 30 Hz stream of each body, as a recorder writing every tracked body gives.
+  const fs::path dir = fs::path(POSEGRAFT_SAMPLE_DATA_DIR) / "kinect";
+  const auto lines_of = [](const fs::path& p) {
+    std::vector<std::string> out;
+    std::istringstream in(io::read_text_file(p.string()));
+    for (std::string l; std::getline(in, l);)
+      if (!l.empty()) out.push_back(l);
+    return out;
+  };
+  const std::vector<std::string> a = lines_of(dir / "Ges01_wavehand.csv"), b = lines_of(dir / "KinectReader_joints.csv");
+  std::string both;
+  for (std::size_t k = 0; k < 40; ++k)
+    both += replace_field((k % 2 ? b : a)[k / 2], 1, std::to_string(1000000 + 166667 * static_cast<long long>(k))) + "\n";
+  check_error("two_people.csv", both, 2, "two people in one file (interleaved, or the tracker switched bodies); this format has no body id");
+  // The same with equal ticks (both bodies of one frame): refused with a hint.
+  check_error("same_ticks.csv", a[0] + "\n" + replace_field(b[0], 1, a[0].substr(0, a[0].find(','))) + "\n", 2,
+              "two bodies of one frame? this format has no body id");
+  // One body alone at 60 Hz is fine: the refusal is the jump, not the rate.
+  std::string one;
+  for (std::size_t k = 0; k < 40; ++k) one += replace_field(a[k], 1, std::to_string(1000000 + 166667 * static_cast<long long>(k))) + "\n";
+  CHECK(io::parse_kinect2_csv(one, "one.csv").size() == 40);
+}

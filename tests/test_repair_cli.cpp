@@ -446,7 +446,14 @@ TEST_CASE("posegraft-repair rejects bad input with one clear line and no output"
   const std::string kinect_line = kinect_text.substr(0, kinect_text.find('\n') + 1);
   const std::size_t comma = kinect_line.find(',');  // the first line again, its ticks 1 later
   const std::string kinect = kinect_line + std::to_string(std::stoll(kinect_line.substr(0, comma)) + 1) + kinect_line.substr(comma);
+  const std::string near = slurp(fs::path(POSEGRAFT_SAMPLE_DATA_DIR) / "kinect" / "KinectReader_joints.csv");
+  const std::string near_line = near.substr(0, near.find('\n') + 1);  // another person, 1.7 m nearer
+  const std::string two_people =
+      kinect_line + std::to_string(std::stoll(kinect_line.substr(0, comma)) + 333333) + near_line.substr(near_line.find(','));
   const std::vector<Case> cases = {
+      {"two people in one Kinect recording", "--database \"" + w.db.string() + "\" --input \"" + (w.dir / "bad.csv").string() +
+                                                 "\" --input-format kinect2-csv" + out_arg,
+       two_people, "bad.csv", 1, {"bad.csv:2:", "two people in one file"}},
       {"Frame Time: 1e-9", "--database \"" + w.db.string() + "\" --input \"" + bad_bvh.string() + "\"" + out_arg, fast, "bad.bvh",
        1, {"bad.bvh:" + std::to_string(frame_time_line) + ":", "frame rate of 1e+09 Hz"}},
       {"Kinect ticks 1 apart", "--database \"" + w.db.string() + "\" --input \"" + (w.dir / "bad.csv").string() +

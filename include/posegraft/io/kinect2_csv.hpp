@@ -17,6 +17,8 @@
 //   * TrackingState: 0 NotTracked -> JointState::missing, 1 Inferred ->
 //     JointState::inferred, 2 Tracked -> JointState::tracked.
 // The trailing comma is optional; blank lines are ignored; LF or CRLF.
+// One person per file (the format has no body id): a torso that jumps between two
+// places from line to line is refused (kKinect2MaxTorsoJump_m).
 //
 // Errors: posegraft::Error "file:line: field N (what): what was expected".
 //
@@ -41,6 +43,14 @@ namespace posegraft::io {
 inline constexpr int kKinect2JointCount = 25;
 /// Consecutive timestamps at least 1 ms (10000 ticks) apart: at most kMaxFrameRateHz.
 inline constexpr long long kKinect2MinTickSpacing = 10000;
+/// One person per file: the format carries no body id, so a file holding two people
+/// (a recorder writing every tracked body, or one that switched bodies) cannot be
+/// split. It shows as a torso (mean of the SpineBase, SpineMid and SpineShoulder rows
+/// that are not NotTracked) moving more than kKinect2MaxTorsoJump_m and faster than
+/// kKinect2MaxTorsoSpeed_m_s between consecutive lines; such a file is refused. (The
+/// four sample recordings move their torso at most 0.047 m and 1.4 m/s per frame.)
+inline constexpr double kKinect2MaxTorsoJump_m = 0.5;
+inline constexpr double kKinect2MaxTorsoSpeed_m_s = 10.0;
 
 /// Kinect v2 JointType names, in JointType order.
 inline constexpr std::array<const char*, kKinect2JointCount> kKinect2JointNames = {
@@ -102,7 +112,8 @@ inline std::vector<Kinect2Frame> parse_kinect2_csv(std::string_view text, const 
     if (frames.empty()) {
       first_ticks = t;
     } else if (t <= previous_ticks) {
-      fail(0, "timestamp " + std::string(fields[0]) + " does not increase (previous line: " + std::to_string(previous_ticks) + ")");
+      fail(0, "timestamp " + std::string(fields[0]) + " does not increase (previous line: " + std::to_string(previous_ticks) +
+                  (t == previous_ticks ? "; two bodies of one frame? this format has no body id: one person per file)" : ")"));
     } else if (t - previous_ticks < kKinect2MinTickSpacing) {
       fail(0, "timestamp " + std::string(fields[0]) + " is only " + std::to_string(t - previous_ticks) +
                   " ticks after the previous line's: a frame rate above 1000 Hz (a Kinect v2 delivers 30 Hz, at "
@@ -132,6 +143,29 @@ inline std::vector<Kinect2Frame> parse_kinect2_csv(std::string_view text, const 
       else if (f == "1") frame.state[ju] = JointState::inferred;
       else if (f == "2") frame.state[ju] = JointState::tracked;
       else fail(k, "expected a tracking state 0 (not tracked), 1 (inferred) or 2 (tracked), found " + quote(f));
+    }
+    if (!frames.empty()) {
+      glm::vec3 now(0.f), before(0.f);
+      int n = 0;
+      for (const std::size_t j : {std::size_t(0), std::size_t(1), std::size_t(20)}) {  // SpineBase, SpineMid, SpineShoulder
+        if (frame.state[j] == JointState::missing || frames.back().state[j] == JointState::missing) continue;
+        now += frame.position_m[j];
+        before += frames.back().position_m[j];
+        ++n;
+      }
+      if (n > 0) {
+        const double jump_m = glm::length(now - before) / static_cast<double>(n);
+        const double dt_s = frame.time_s - frames.back().time_s;
+        if (jump_m > kKinect2MaxTorsoJump_m && jump_m > kKinect2MaxTorsoSpeed_m_s * dt_s) {
+          std::string m = "the torso is ";
+          append_number(m, jump_m, 3);
+          m += " m from the previous line's, ";
+          append_number(m, dt_s, 3);
+          m += " s later: two people in one file (interleaved, or the tracker switched bodies); this format has no "
+               "body id to split them by, so cut the recording per person";
+          throw Error(name, lines.number(), m);
+        }
+      }
     }
     frames.push_back(frame);
     last_line = lines.number();
