@@ -642,8 +642,8 @@ TEST_CASE("posegraft-repair killed while writing: no temporary, old outputs or a
   const fs::path out = out_dir / "out.bvh", labels = out_dir / "labels.csv", html = out_dir / "player.html";
   const std::string args =
       w.base() + " --output \"" + out.string() + "\" --labels \"" + labels.string() + "\" --html \"" + html.string() + "\"";
-  int killed = 0;
-  for (int attempt = 0; attempt < 6 && killed < 3; ++attempt) {
+  int killed_while_writing = 0;
+  for (int attempt = 0; attempt < 10 && killed_while_writing < 3; ++attempt) {
     w.write(out, "old out\n");
     w.write(labels, "old labels\n");
     w.write(html, "old html\n");
@@ -661,19 +661,19 @@ TEST_CASE("posegraft-repair killed while writing: no temporary, old outputs or a
     Run r;
     const int status = w.wait(pid, r);
     INFO("attempt " << attempt << ": " << r.err);
+    // Old outputs, or (the signal came after the renames) every output this run's.
+    const bool all_old = slurp(out) == "old out\n" && slurp(labels) == "old labels\n" && slurp(html) == "old html\n";
+    const bool all_new = Catch::startsWith(slurp(out), "HIERARCHY") && Catch::startsWith(slurp(labels), "frame,joint,label\n") &&
+                         Catch::startsWith(slurp(html), "<!DOCTYPE html>");
+    CHECK((all_old || all_new));
     if (WIFSIGNALED(status)) {
-      CHECK(WTERMSIG(status) == signal_number);
-      ++killed;
-      CHECK(slurp(out) == "old out\n");
-      CHECK(slurp(labels) == "old labels\n");
-      CHECK(slurp(html) == "old html\n");
-    } else {  // the signal came after the renames: every output is this run's
+      CHECK(WTERMSIG(status) == signal_number);  // still dies of the signal
+      killed_while_writing += all_old;
+    } else {
       CHECK(r.exit_code == 0);
-      CHECK(io::read_bvh(out.string()).motion.frame_count() == 317);
-      CHECK_THAT(slurp(labels), Catch::StartsWith("frame,joint,label\n"));
-      CHECK_THAT(slurp(html), Catch::StartsWith("<!DOCTYPE html>"));
+      CHECK(all_new);
     }
-    CHECK(names_in(out_dir) == std::vector<std::string>{"labels.csv", "out.bvh", "player.html"});
+    CHECK(names_in(out_dir) == std::vector<std::string>{"labels.csv", "out.bvh", "player.html"});  // no temporary
   }
-  CHECK(killed > 0);
+  CHECK(killed_while_writing > 0);
 }

@@ -46,10 +46,12 @@ void write_text_file_atomic(const std::string& path, std::string_view content);
 /// The outputs of one run, all or nothing: add() writes each to its temporary file
 /// at once (so a full disk shows there), commit() renames them all into place only
 /// after every one is complete. Destroyed without commit(), or when add() or commit()
-/// throws, it removes every temporary and leaves all destinations untouched. (The
-/// renames themselves are not one atomic step: if one of them fails, which needs the
-/// destination folder to change under the run, the earlier ones stay done.) Two
-/// outputs that name one file (the same path, or links to one file) are refused.
+/// throws, it removes every temporary and leaves all destinations untouched. SIGINT,
+/// SIGTERM and SIGHUP are held back during the renames (POSIX), so a signal leaves the
+/// old set or the new one. (The renames are still not one atomic step: if one of them
+/// fails, which needs the destination folder to change under the run, the earlier ones
+/// stay done; a crash between two renames leaves a mix.) Two outputs that name one file
+/// (the same path, or links to one file) are refused.
 class AtomicOutputs {
  public:
   void add(const std::string& path, std::string_view content);
@@ -224,6 +226,20 @@ inline void AtomicOutputs::add(const std::string& path, std::string_view content
 }
 
 inline void AtomicOutputs::commit() {
+#if defined(POSEGRAFT_POSIX_FILES)
+  // SIGINT, SIGTERM and SIGHUP wait until every rename is done, so that an interrupted
+  // run leaves the old set or the new one, never a mix.
+  sigset_t interrupting, before;
+  sigemptyset(&interrupting);
+  sigaddset(&interrupting, SIGINT);
+  sigaddset(&interrupting, SIGTERM);
+  sigaddset(&interrupting, SIGHUP);
+  pthread_sigmask(SIG_BLOCK, &interrupting, &before);
+  struct Restore {
+    sigset_t mask;
+    ~Restore() { pthread_sigmask(SIG_SETMASK, &mask, nullptr); }
+  } restore{before};
+#endif
   for (auto& f : files_) f->commit();
   files_.clear();
 }
