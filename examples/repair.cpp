@@ -263,10 +263,17 @@ int run(const Options& o) {
   std::vector<io::JointStates> states;
   if (!o.states.empty()) states = io::read_states_csv(o.states, skeleton, motion.frame_count());
 
-  // The input itself never joins the database (it would match itself exactly).
-  const std::vector<std::string> files = posegraft_examples::bvh_files(o.database, {o.input});
-  if (files.empty()) throw Error(o.database, 0, "no .bvh files (other than the input) in the database folder");
-  const std::vector<Motion> motions = posegraft_examples::load_motions_for(skeleton, files);
+  // The input itself never joins the database (it would match itself exactly). A file
+  // of the folder that cannot be used (unreadable, broken, a folder named x.bvh) is
+  // skipped with a warning naming it: the other files still make a database.
+  std::vector<std::string> skipped;
+  const std::vector<std::string> files = posegraft_examples::bvh_files(o.database, {o.input}, &skipped);
+  if (files.empty() && skipped.empty()) throw Error(o.database, 0, "no .bvh files (other than the input) in the database folder");
+  const std::vector<Motion> motions = posegraft_examples::load_motions_for(skeleton, files, &skipped);
+  for (const std::string& s : skipped) std::fprintf(stderr, "posegraft-repair: warning: database file skipped: %s\n", s.c_str());
+  if (!skipped.empty())
+    std::fprintf(stderr, "posegraft-repair: warning: %zu of %zu database files skipped\n", skipped.size(), skipped.size() + motions.size());
+  if (motions.empty()) throw Error(o.database, 0, "no usable .bvh file in the database folder (all " + std::to_string(skipped.size()) + " skipped)");
   DatabaseOptions db_options;
   db_options.frame_rate_hz = motion.frame_rate_hz();  // the database runs at the input's rate
   db_options.mirror = o.mirror;

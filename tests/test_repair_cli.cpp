@@ -677,3 +677,35 @@ TEST_CASE("posegraft-repair killed while writing: no temporary, old outputs or a
   }
   CHECK(killed_while_writing > 0);
 }
+
+TEST_CASE("posegraft-repair skips unusable database files with a warning naming each, and a count", "[cli]") {
+  Workspace w;
+  const fs::path out = w.dir / "out.bvh";
+  const Run clean = w.run(w.base() + " --output \"" + out.string() + "\"");
+  REQUIRE(clean.exit_code == 0);
+  std::string truncated = slurp(w.db / "09_05.bvh");
+  truncated.resize(truncated.size() / 2);
+  w.write(w.db / "broken.bvh", truncated);
+  w.write(w.db / "fast.bvh", "HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n CHANNELS 1 Xrotation\n}\nMOTION\nFrames: 1\nFrame Time: 1e-9\n0\n");
+  fs::create_directory(w.db / "folder.bvh");
+  const Run r = w.run(w.base() + " --output \"" + out.string() + "\"");
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  // the database of the four good files, as without the bad ones
+  const auto samples = [](const std::string& summary) { return summary.substr(summary.find("database "), 30); };
+  CHECK(samples(r.out) == samples(clean.out));
+  CHECK_THAT(r.err, Catch::Contains("posegraft-repair: warning: database file skipped: " + (w.db / "broken.bvh").string() + ":") &&
+                        Catch::Contains("truncated"));
+  CHECK_THAT(r.err, Catch::Contains("database file skipped: " + (w.db / "fast.bvh").string() + ":9: frame time 1e-09 s"));
+  CHECK_THAT(r.err, Catch::Contains("database file skipped: " + (w.db / "folder.bvh").string() + ": not a regular file (a directory)"));
+  CHECK_THAT(r.err, Catch::Contains("posegraft-repair: warning: 3 of 7 database files skipped\n"));
+  CHECK(line_count(r.err) == 4);
+  CHECK(io::read_bvh(out.string()).motion.frame_count() == 317);
+  // Nothing usable at all: an error naming the folder, and no output.
+  for (const char* f : {"09_01.bvh", "09_05.bvh", "07_12.bvh", "13_11.bvh"}) fs::remove(w.db / f);
+  fs::remove(out);
+  const Run none = w.run(w.base() + " --output \"" + out.string() + "\"");
+  CHECK(none.exit_code == 1);
+  CHECK_THAT(none.err, Catch::Contains("posegraft-repair: " + w.db.string() + ": no usable .bvh file in the database folder (all 3 skipped)"));
+  CHECK_FALSE(fs::exists(out));
+}

@@ -23,8 +23,12 @@ inline bool same_skeleton(const posegraft::Skeleton& a, const posegraft::Skeleto
 }
 
 /// Every *.bvh of `dir` (sorted by name), except the files in `exclude` (compared by
-/// canonical path). Throws posegraft::Error when the folder cannot be read.
-inline std::vector<std::string> bvh_files(const std::string& dir, const std::vector<std::string>& exclude = {}) {
+/// canonical path). Throws posegraft::Error when the folder cannot be read. With
+/// `skipped`, an entry that is not a regular file (a folder named x.bvh) is left out and
+/// described there ("DIR/x.bvh: not a regular file"); without, it is listed (and its
+/// read fails).
+inline std::vector<std::string> bvh_files(const std::string& dir, const std::vector<std::string>& exclude = {},
+                                          std::vector<std::string>* skipped = nullptr) {
   namespace fs = std::filesystem;
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) throw posegraft::Error(dir, 0, "not a directory");
@@ -38,33 +42,46 @@ inline std::vector<std::string> bvh_files(const std::string& dir, const std::vec
     if (entry.path().extension() != ".bvh") continue;
     const fs::path c = fs::weakly_canonical(entry.path(), ec);
     if (std::find(skip.begin(), skip.end(), c) != skip.end()) continue;
+    if (skipped && !fs::is_regular_file(entry.path(), ec)) {
+      skipped->push_back(entry.path().string() + ": not a regular file" + (fs::is_directory(entry.path(), ec) ? " (a directory)" : ""));
+      continue;
+    }
     files.push_back(entry.path().string());
   }
   std::sort(files.begin(), files.end());
+  if (skipped) std::sort(skipped->begin(), skipped->end());
   return files;
 }
 
 /// The motions of `files` expressed on `target`: a file of the same skeleton is used
 /// as it is; another rig is retargeted through its built-in joint map (CMU BVH ->
 /// nite2 / kinect_v2 / azure_kinect). Throws posegraft::Error naming the file when a
-/// file cannot be read or no map exists.
+/// file cannot be read or no map exists -- unless `skipped` is given: then such a file
+/// is left out and its error message appended there (a folder of many clips with one
+/// broken file still gives a database).
 inline std::vector<posegraft::Motion> load_motions_for(const posegraft::Skeleton& target,
-                                                       const std::vector<std::string>& files) {
+                                                       const std::vector<std::string>& files,
+                                                       std::vector<std::string>* skipped = nullptr) {
   std::vector<posegraft::Motion> motions;
   motions.reserve(files.size());
   for (const std::string& f : files) {
-    posegraft::io::BvhFile clip = posegraft::io::read_bvh(f);
-    if (same_skeleton(clip.motion.skeleton, target)) {
-      motions.push_back(std::move(clip.motion));
-      continue;
-    }
-    posegraft::JointMap map;
     try {
-      map = posegraft::cmu_joint_map(target);
+      posegraft::io::BvhFile clip = posegraft::io::read_bvh(f);
+      if (same_skeleton(clip.motion.skeleton, target)) {
+        motions.push_back(std::move(clip.motion));
+        continue;
+      }
+      posegraft::JointMap map;
+      try {
+        map = posegraft::cmu_joint_map(target);
+      } catch (const posegraft::Error& e) {
+        throw posegraft::Error(f, 0, std::string("skeleton differs from the input's and cannot be retargeted: ") + e.what());
+      }
+      motions.push_back(posegraft::retarget(clip.motion, target, map));
     } catch (const posegraft::Error& e) {
-      throw posegraft::Error(f, 0, std::string("skeleton differs from the input's and cannot be retargeted: ") + e.what());
+      if (!skipped) throw;
+      skipped->push_back(e.what());
     }
-    motions.push_back(posegraft::retarget(clip.motion, target, map));
   }
   return motions;
 }
