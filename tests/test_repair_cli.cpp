@@ -504,9 +504,12 @@ TEST_CASE("posegraft-repair rejects bad input with one clear line and no output"
     for (const std::string& m : c.message) CHECK_THAT(first, Catch::Contains(m));
     if (c.exit_code == 1) CHECK(line_count(r.err) == 1);
   }
-  // No temporary files are left behind either.
-  for (const auto& e : fs::directory_iterator(w.dir))
-    CHECK(e.path().filename().string().find(".tmp") == std::string::npos);
+  // No temporary files are left behind either (io::AtomicOutputs names them .posegraft-*).
+  for (const auto& e : fs::directory_iterator(w.dir)) {
+    const std::string name = e.path().filename().string();
+    CHECK(name.rfind(".posegraft-", 0) == std::string::npos);
+    CHECK(name.find(".tmp") == std::string::npos);
+  }
 }
 
 TEST_CASE("posegraft-repair --input-format kinect2-csv repairs a real Kinect v2 recording", "[cli]") {
