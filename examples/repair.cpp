@@ -138,6 +138,48 @@ Options parse_options(int argc, char** argv) {
   return o;
 }
 
+/// True when `a` and `b` name one file: by filesystem identity when both exist (hard
+/// links, symbolic links, other spellings), else by their absolute lexical normal form.
+bool same_file(const std::string& a, const std::string& b) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (fs::exists(a, ec) && fs::exists(b, ec)) {
+    const bool same = fs::equivalent(a, b, ec);
+    if (!ec) return same;
+  }
+  const fs::path pa = fs::absolute(a, ec).lexically_normal(), pb = fs::absolute(b, ec).lexically_normal();
+  return pa == pb;
+}
+
+/// Every output differs from every input and from the other outputs; else a usage
+/// error naming both (nothing is read or written before this check).
+void check_outputs(const Options& o) {
+  struct Named {
+    const char* option;
+    std::string path;
+  };
+  std::vector<Named> outputs = {{"--output", o.output}};
+  if (!o.labels.empty()) outputs.push_back({"--labels", o.labels});
+  if (!o.html.empty()) outputs.push_back({"--html", o.html});
+  std::vector<Named> inputs = {{"--input", o.input}};
+  if (!o.states.empty()) inputs.push_back({"--states", o.states});
+  if (!o.limits.empty()) inputs.push_back({"--limits", o.limits});
+  std::error_code ec;
+  if (std::filesystem::is_directory(o.database, ec))
+    for (const auto& entry : std::filesystem::directory_iterator(o.database, ec))
+      if (entry.path().extension() == ".bvh") inputs.push_back({"a database file of --database", entry.path().string()});
+  for (std::size_t i = 0; i < outputs.size(); ++i) {
+    for (const Named& in : inputs)
+      if (same_file(outputs[i].path, in.path))
+        throw UsageError{std::string(outputs[i].option) + " '" + outputs[i].path + "' is " + in.option + " '" + in.path +
+                         "': an output must not replace an input"};
+    for (std::size_t k = 0; k < i; ++k)
+      if (same_file(outputs[i].path, outputs[k].path))
+        throw UsageError{std::string(outputs[i].option) + " '" + outputs[i].path + "' and " + outputs[k].option + " '" +
+                         outputs[k].path + "' name the same file"};
+  }
+}
+
 /// Real sensor input has no ground truth: compare raw against repaired on what a
 /// viewer sees -- bone lengths, joint limits, self-penetration, jitter.
 template <class Confidence>
@@ -221,10 +263,17 @@ int run(const Options& o) {
   std::vector<io::JointStates> states;
   if (!o.states.empty()) states = io::read_states_csv(o.states, skeleton, motion.frame_count());
 
-  // The input itself never joins the database (it would match itself exactly).
-  const std::vector<std::string> files = posegraft_examples::bvh_files(o.database, {o.input});
-  if (files.empty()) throw Error(o.database, 0, "no .bvh files (other than the input) in the database folder");
-  const std::vector<Motion> motions = posegraft_examples::load_motions_for(skeleton, files);
+  // The input itself never joins the database (it would match itself exactly). A file
+  // of the folder that cannot be used (unreadable, broken, a folder named x.bvh) is
+  // skipped with a warning naming it: the other files still make a database.
+  std::vector<std::string> skipped;
+  const std::vector<std::string> files = posegraft_examples::bvh_files(o.database, {o.input}, &skipped);
+  if (files.empty() && skipped.empty()) throw Error(o.database, 0, "no .bvh files (other than the input) in the database folder");
+  const std::vector<Motion> motions = posegraft_examples::load_motions_for(skeleton, files, &skipped);
+  for (const std::string& s : skipped) std::fprintf(stderr, "posegraft-repair: warning: database file skipped: %s\n", s.c_str());
+  if (!skipped.empty())
+    std::fprintf(stderr, "posegraft-repair: warning: %zu of %zu database files skipped\n", skipped.size(), skipped.size() + motions.size());
+  if (motions.empty()) throw Error(o.database, 0, "no usable .bvh file in the database folder (all " + std::to_string(skipped.size()) + " skipped)");
   DatabaseOptions db_options;
   db_options.frame_rate_hz = motion.frame_rate_hz();  // the database runs at the input's rate
   db_options.mirror = o.mirror;
@@ -292,13 +341,17 @@ int run(const Options& o) {
     }
   }
 
-  // --- outputs: formatted in memory first, then written atomically -------------------
+  // --- outputs: formatted in memory first, then written as one set ------------------
   const std::string bvh_text = io::format_bvh(repaired, input.layout);
   std::string html_text;
   if (!o.html.empty()) {
     html_text = io::format_html_player(posegraft_examples::to_player_clip(
         skeleton, record, motion.frame_rate_hz(), std::filesystem::path(o.input).filename().string() + " repaired by posegraft"));
   }
+  // Every output goes to a temporary first; they are renamed into place only when all
+  // are complete, so a failure (a full disk, a signal) leaves the old outputs untouched.
+  io::AtomicOutputs outputs;
+  outputs.add(o.output, bvh_text);
   if (!o.labels.empty()) {
     std::vector<int> rotating;
     for (int j = 0; j < skeleton.joint_count(); ++j) {
@@ -306,10 +359,10 @@ int run(const Options& o) {
       for (const io::BvhChannel c : input.layout.channels[static_cast<std::size_t>(j)]) any = any || io::is_rotation(c);
       if (any) rotating.push_back(j);
     }
-    io::write_text_file_atomic(o.labels, io::format_labels_csv(skeleton, rotating, labels));
+    outputs.add(o.labels, io::format_labels_csv(skeleton, rotating, labels));
   }
-  if (!o.html.empty()) io::write_text_file_atomic(o.html, html_text);
-  io::write_text_file_atomic(o.output, bvh_text);
+  if (!o.html.empty()) outputs.add(o.html, html_text);
+  outputs.commit();
 
   if (!o.quiet) {
     std::printf(
@@ -333,9 +386,11 @@ int run(const Options& o) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  io::clean_up_temp_files_on_signals();  // an interrupted run leaves no temporary file
   Options options;
   try {
     options = parse_options(argc, argv);
+    check_outputs(options);
   } catch (const UsageError& e) {
     std::fprintf(stderr, "posegraft-repair: %s\n%s", e.message.c_str(), kUsage);
     return 2;

@@ -190,6 +190,12 @@ TEST_CASE("Kinect v2 malformed rows: each names file, line and field", "[kinect2
   check_error("many.csv", two(b + "7,"), 2, "expected 101 values");
   check_error("backwards.csv", two(row(999)), 2, "field 1 (timestamp): timestamp 999 does not increase (previous line: 1000)");
   check_error("repeat.csv", two(row(1000)), 2, "timestamp 1000 does not increase");
+  check_error("ticks_1_apart.csv", two(row(1001)), 2,
+              "field 1 (timestamp): timestamp 1001 is only 1 ticks after the previous line's: a frame rate above 1000 Hz");
+  check_error("ticks_9999_apart.csv", two(row(10999)), 2, "timestamp 10999 is only 9999 ticks after the previous line's");
+  check_error("below_1_hz.csv", two(row(1000 + 20000000)), 2, "2 frames over 2 s: a mean frame rate below 1 Hz");
+  CHECK(io::parse_kinect2_csv(two(row(11000)), "1khz.csv").size() == 2);      // 1 ms apart: 1000 Hz
+  CHECK(io::parse_kinect2_csv(two(row(10001000)), "1hz.csv").size() == 2);    // 1 s apart: 1 Hz
   check_error("negative.csv", "\n" + row(-5) + "\n", 2, "field 1 (timestamp): expected a non-negative whole number of 100-ns ticks, found '-5'");
   check_error("header.csv", "time,SpineBase_X\n" + a + "\n", 1, "expected 101 values");
   const std::string path = (fs::path(POSEGRAFT_TEST_SOURCE_DIR) / "data" / "malformed" / "kinect2_truncated.csv").string();
@@ -227,4 +233,29 @@ TEST_CASE("Kinect v2 reader never crashes: truncations and random byte damage", 
       CHECK(std::string(e.what()).rfind("damaged.csv", 0) == 0);
     }
   }
+}
+
+TEST_CASE("Kinect v2: two people interleaved in one file are refused (no body id to split by)", "[kinect2][malformed]") {
+  // Two real recordings, the person at ~2.7 m and the one at ~1 m, line by line, 60 Hz
+  // ticks: a 30 Hz stream of each body, as a recorder writing every tracked body gives.
+  const fs::path dir = fs::path(POSEGRAFT_SAMPLE_DATA_DIR) / "kinect";
+  const auto lines_of = [](const fs::path& p) {
+    std::vector<std::string> out;
+    std::istringstream in(io::read_text_file(p.string()));
+    for (std::string l; std::getline(in, l);)
+      if (!l.empty()) out.push_back(l);
+    return out;
+  };
+  const std::vector<std::string> a = lines_of(dir / "Ges01_wavehand.csv"), b = lines_of(dir / "KinectReader_joints.csv");
+  std::string both;
+  for (std::size_t k = 0; k < 40; ++k)
+    both += replace_field((k % 2 ? b : a)[k / 2], 1, std::to_string(1000000 + 166667 * static_cast<long long>(k))) + "\n";
+  check_error("two_people.csv", both, 2, "two people in one file (interleaved, or the tracker switched bodies); this format has no body id");
+  // The same with equal ticks (both bodies of one frame): refused with a hint.
+  check_error("same_ticks.csv", a[0] + "\n" + replace_field(b[0], 1, a[0].substr(0, a[0].find(','))) + "\n", 2,
+              "two bodies of one frame? this format has no body id");
+  // One body alone at 60 Hz is fine: the refusal is the jump, not the rate.
+  std::string one;
+  for (std::size_t k = 0; k < 40; ++k) one += replace_field(a[k], 1, std::to_string(1000000 + 166667 * static_cast<long long>(k))) + "\n";
+  CHECK(io::parse_kinect2_csv(one, "one.csv").size() == 40);
 }

@@ -2,11 +2,14 @@
 // mirror, root, provenance, successors), binary cache round trip and damage.
 #include <posegraft/io/bvh.hpp>
 #include <posegraft/layouts.hpp>
+#include <posegraft/limit_table.hpp>
+#include <posegraft/pipeline.hpp>
 #include <posegraft/pose_database.hpp>
 #include <posegraft/retarget.hpp>
 
 #include <catch2/catch.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -16,6 +19,9 @@
 #include <random>
 #include <string>
 #include <vector>
+
+#include <sys/wait.h>
+#include <unistd.h>
 
 using namespace posegraft;
 
@@ -351,4 +357,102 @@ TEST_CASE("Checksum detects any single changed 8-byte word", "[database][cache]"
   }
   CHECK(detail::checksum64(data.data(), data.size() - 1, 5) != h);  // length matters
   CHECK(detail::checksum64(data.data(), data.size(), 6) != h);      // seed matters
+}
+
+TEST_CASE("Concurrent saves and loads of one cache never fail and never see a partial file", "[database][cache]") {
+  const PoseDatabase& db = small_db();
+  const std::string path = temp_path("concurrent.pgdb");
+  db.save(path);
+  // Three processes save the same cache 15 times each while two load it 30 times each;
+  // every child exits with its number of failures.
+  auto child = [&](bool saving, int repeats) {
+    const pid_t pid = ::fork();
+    if (pid != 0) return pid;
+    int failures = 0;
+    for (int i = 0; i < repeats; ++i) {
+      try {
+        if (saving) db.save(path);
+        else if (PoseDatabase::load(path).sample_count() != db.sample_count()) ++failures;
+      } catch (const Error&) {
+        ++failures;
+      }
+    }
+    ::_exit(failures > 100 ? 100 : failures);
+  };
+  std::vector<pid_t> savers, loaders;
+  for (int k = 0; k < 3; ++k) savers.push_back(child(true, 15));
+  for (int k = 0; k < 2; ++k) loaders.push_back(child(false, 30));
+  auto failures_of = [](pid_t pid) {
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 1000;
+  };
+  for (pid_t p : savers) CHECK(failures_of(p) == 0);
+  for (pid_t p : loaders) CHECK(failures_of(p) == 0);
+  CHECK(PoseDatabase::load(path).sample_count() == db.sample_count());
+  // Only the cache is left in the folder: no temporary of any save.
+  const std::filesystem::path file(path);
+  int others = 0;
+  for (const auto& e : std::filesystem::directory_iterator(file.parent_path()))
+    others += e.path().filename().string().rfind(".posegraft-", 0) == 0 ||
+              e.path().filename().string().rfind(file.filename().string() + ".", 0) == 0;
+  CHECK(others == 0);
+  std::remove(path.c_str());
+}
+
+TEST_CASE("save never writes through a symlink planted beside the cache", "[database][cache]") {
+  const PoseDatabase& db = small_db();
+  const std::string path = temp_path("planted.pgdb"), victim = temp_path("victim.txt");
+  write_all(victim, {'k', 'e', 'e', 'p'});
+  std::remove((path + ".tmp").c_str());
+  std::filesystem::create_symlink(victim, path + ".tmp");  // the name the old save used
+  db.save(path);
+  CHECK(read_all(victim) == std::vector<char>{'k', 'e', 'e', 'p'});
+  CHECK(PoseDatabase::load(path).sample_count() == db.sample_count());
+  // A cache path that is a directory is refused, and nothing is left beside it.
+  const std::string folder = temp_path("folder.pgdb");
+  std::filesystem::create_directory(folder);
+  CHECK_THROWS_WITH(db.save(folder), Catch::StartsWith(folder) && Catch::Contains("refusing to replace a directory"));
+  CHECK(std::filesystem::is_empty(folder));
+  std::filesystem::remove(folder);
+  std::remove((path + ".tmp").c_str());
+  std::remove(path.c_str());
+  std::remove(victim.c_str());
+}
+
+TEST_CASE("A loaded cache does not depend on its file: truncated while a stream runs", "[database][cache]") {
+  const PoseDatabase& db = small_db();
+  const std::string path = temp_path("truncated-under-a-stream.pgdb");
+  db.save(path);
+  // In a child, which a mapping of the file killed with SIGBUS: load, start a stream,
+  // truncate the file (another process rewriting the cache in place), then read every
+  // row and rotation and run frames whose missing joints make the pipeline search.
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const PoseDatabase loaded = PoseDatabase::load(path);
+    Pipeline<> pipeline(loaded, LimitTable::defaults_for(loaded.skeleton()));
+    if (::truncate(path.c_str(), 0) != 0) ::_exit(4);
+    double sum = 0.0;
+    for (int s = 0; s < loaded.sample_count(); ++s) {
+      for (int d = 0; d < loaded.feature_stride(); ++d) sum += loaded.feature_row(s)[d];
+      for (int j = 0; j < loaded.joint_count(); ++j) sum += loaded.sample_rotations(s)[j].w;
+    }
+    Frame frame(loaded.joint_count());
+    for (int f = 0; f < 90; ++f) {
+      const glm::quat* q = loaded.sample_rotations((f * 37) % loaded.sample_count());
+      frame.time_s = f / 30.0;
+      for (int j = 0; j < loaded.joint_count(); ++j) {
+        frame.pose.local_rotations[static_cast<std::size_t>(j)] = q[j];
+        frame.state[static_cast<std::size_t>(j)] = (f >= 30 && j >= 4 && j < 12) ? JointState::missing : JointState::tracked;
+      }
+      sum += pipeline.process(frame).pose.local_rotations[5].w;
+    }
+    ::_exit(std::isfinite(sum) ? 0 : 3);
+  }
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  INFO("wait status " << status << (WIFSIGNALED(status) ? ", killed by signal " + std::to_string(WTERMSIG(status)) : ""));
+  CHECK(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) == 0);
+  std::remove(path.c_str());
 }

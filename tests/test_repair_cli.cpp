@@ -15,7 +15,13 @@
 #include <sstream>
 #include <utility>
 
+#include <csignal>
+#include <sys/inotify.h>
+#include <sys/resource.h>
+#include <sys/stat.h>
+#include <sys/sysmacros.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 namespace fs = std::filesystem;
 using namespace posegraft;
@@ -63,6 +69,33 @@ struct Workspace {
     r.out = slurp(out);
     r.err = slurp(err);
     return r;
+  }
+  /// Starts the tool in a child process (stdout and stderr to files, as run() does),
+  /// with a file-size limit of `file_size_limit` bytes when > 0; returns its pid.
+  pid_t start(const std::string& args, long long file_size_limit = 0) const {
+    const std::string cmd = std::string("exec \"") + POSEGRAFT_TOOLS_DIR + "/posegraft-repair\" " + args + " >\"" +
+                            (dir / "stdout.txt").string() + "\" 2>\"" + (dir / "stderr.txt").string() + "\"";
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      std::signal(SIGTERM, SIG_DFL);  // Catch2's handlers are not the tool's
+      std::signal(SIGINT, SIG_DFL);
+      if (file_size_limit > 0) {
+        const rlimit limit{static_cast<rlim_t>(file_size_limit), static_cast<rlim_t>(file_size_limit)};
+        ::setrlimit(RLIMIT_FSIZE, &limit);
+      }
+      ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+    return pid;
+  }
+  /// Waits for a child of start(): its wait status; `r` gets its exit code and output.
+  int wait(pid_t pid, Run& r) const {
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    r.out = slurp(dir / "stdout.txt");
+    r.err = slurp(dir / "stderr.txt");
+    return status;
   }
   std::string base() const { return "--database \"" + db.string() + "\" --input \"" + input.string() + "\""; }
   void write(const fs::path& p, const std::string& text) const {
@@ -405,7 +438,27 @@ TEST_CASE("posegraft-repair rejects bad input with one clear line and no output"
   const fs::path bad_bvh = w.dir / "bad.bvh", bad_states = w.dir / "bad_states.csv";
   std::string truncated = slurp(w.input);
   truncated.resize(truncated.size() / 2);
+  std::string fast = slurp(w.input);  // Frame Time: 1e-9 asked the database for 3.7 TB
+  const std::size_t frame_time_at = fast.find("Frame Time:");
+  const long long frame_time_line = 1 + std::count(fast.begin(), fast.begin() + static_cast<std::ptrdiff_t>(frame_time_at), '\n');
+  fast.replace(frame_time_at, fast.find('\n', frame_time_at) - frame_time_at, "Frame Time: 1e-9");
+  const std::string kinect_text = slurp(fs::path(POSEGRAFT_SAMPLE_DATA_DIR) / "kinect" / "Ges01_wavehand.csv");
+  const std::string kinect_line = kinect_text.substr(0, kinect_text.find('\n') + 1);
+  const std::size_t comma = kinect_line.find(',');  // the first line again, its ticks 1 later
+  const std::string kinect = kinect_line + std::to_string(std::stoll(kinect_line.substr(0, comma)) + 1) + kinect_line.substr(comma);
+  const std::string near = slurp(fs::path(POSEGRAFT_SAMPLE_DATA_DIR) / "kinect" / "KinectReader_joints.csv");
+  const std::string near_line = near.substr(0, near.find('\n') + 1);  // another person, 1.7 m nearer
+  const std::string two_people =
+      kinect_line + std::to_string(std::stoll(kinect_line.substr(0, comma)) + 333333) + near_line.substr(near_line.find(','));
   const std::vector<Case> cases = {
+      {"two people in one Kinect recording", "--database \"" + w.db.string() + "\" --input \"" + (w.dir / "bad.csv").string() +
+                                                 "\" --input-format kinect2-csv" + out_arg,
+       two_people, "bad.csv", 1, {"bad.csv:2:", "two people in one file"}},
+      {"Frame Time: 1e-9", "--database \"" + w.db.string() + "\" --input \"" + bad_bvh.string() + "\"" + out_arg, fast, "bad.bvh",
+       1, {"bad.bvh:" + std::to_string(frame_time_line) + ":", "frame rate of 1e+09 Hz"}},
+      {"Kinect ticks 1 apart", "--database \"" + w.db.string() + "\" --input \"" + (w.dir / "bad.csv").string() +
+                                   "\" --input-format kinect2-csv" + out_arg,
+       kinect, "bad.csv", 1, {"bad.csv:2:", "above 1000 Hz"}},
       {"no --input", "--database \"" + w.db.string() + "\"" + out_arg, "", "", 2, {"--input is required"}},
       {"unknown option", w.base() + out_arg + " --frobnicate", "", "", 2, {"unknown option '--frobnicate'"}},
       {"input file missing", "--database \"" + w.db.string() + "\" --input \"" + (w.dir / "nope.bvh").string() + "\"" + out_arg,
@@ -451,9 +504,12 @@ TEST_CASE("posegraft-repair rejects bad input with one clear line and no output"
     for (const std::string& m : c.message) CHECK_THAT(first, Catch::Contains(m));
     if (c.exit_code == 1) CHECK(line_count(r.err) == 1);
   }
-  // No temporary files are left behind either.
-  for (const auto& e : fs::directory_iterator(w.dir))
-    CHECK(e.path().filename().string().find(".tmp") == std::string::npos);
+  // No temporary files are left behind either (io::AtomicOutputs names them .posegraft-*).
+  for (const auto& e : fs::directory_iterator(w.dir)) {
+    const std::string name = e.path().filename().string();
+    CHECK(name.rfind(".posegraft-", 0) == std::string::npos);
+    CHECK(name.find(".tmp") == std::string::npos);
+  }
 }
 
 TEST_CASE("posegraft-repair --input-format kinect2-csv repairs a real Kinect v2 recording", "[cli]") {
@@ -480,4 +536,179 @@ TEST_CASE("posegraft-repair --input-format kinect2-csv repairs a real Kinect v2 
   const Run bad = w.run(w.base() + " --output \"" + out.string() + "\" --input-format kinect3");
   CHECK(bad.exit_code == 2);
   CHECK_THAT(bad.err, Catch::Contains("--input-format"));
+}
+
+TEST_CASE("posegraft-repair refuses outputs that are inputs or each other, as a usage error", "[cli]") {
+  Workspace w;
+  const fs::path out = w.dir / "out.bvh", labels = w.dir / "labels.csv", states = w.dir / "states.csv";
+  w.write(states, "frame,joint,state\n3,lShin,missing\n");
+  const fs::path link = w.dir / "link-to-input.bvh", hard = w.dir / "hard-link-to-input.bvh";
+  fs::create_symlink(w.input, link);
+  fs::create_hard_link(w.input, hard);
+  const std::string input_text = slurp(w.input), db_text = slurp(w.db / "09_01.bvh"), states_text = slurp(states);
+  const std::string q = "\"";
+  struct Case {
+    const char* what;
+    std::string args;
+    std::vector<std::string> message;
+  };
+  const std::vector<Case> cases = {
+      {"--output is --input", w.base() + " --output " + q + w.input.string() + q, {"--output", "is --input"}},
+      {"--output is --input, spelt otherwise", w.base() + " --output " + q + (w.dir / "." / "db" / ".." / "input.bvh").string() + q,
+       {"--output", "is --input"}},
+      {"--output is a symlink to --input", w.base() + " --output " + q + link.string() + q, {"--output", "is --input"}},
+      {"--output is a hard link of --input", w.base() + " --output " + q + hard.string() + q, {"--output", "is --input"}},
+      {"--labels is --output", w.base() + " --output " + q + out.string() + q + " --labels " + q + out.string() + q,
+       {"--labels", "--output", "name the same file"}},
+      {"--html is --labels", w.base() + " --output " + q + out.string() + q + " --labels " + q + labels.string() + q + " --html " + q +
+                                 labels.string() + q,
+       {"--html", "--labels", "name the same file"}},
+      {"--output is a database file", w.base() + " --output " + q + (w.db / "09_01.bvh").string() + q, {"--output", "database file"}},
+      {"--labels is --states", w.base() + " --states " + q + states.string() + q + " --output " + q + out.string() + q + " --labels " +
+                                   q + states.string() + q,
+       {"--labels", "is --states"}},
+  };
+  for (const Case& c : cases) {
+    INFO(c.what);
+    const Run r = w.run(c.args);
+    INFO(r.err);
+    CHECK(r.exit_code == 2);
+    CHECK(r.out.empty());
+    const std::string first = r.err.substr(0, r.err.find('\n'));
+    CHECK_THAT(first, Catch::StartsWith("posegraft-repair: "));
+    for (const std::string& m : c.message) CHECK_THAT(first, Catch::Contains(m));
+    CHECK_THAT(r.err, Catch::Contains("usage:"));
+    CHECK_FALSE(fs::exists(out));
+    CHECK_FALSE(fs::exists(labels));
+  }
+  CHECK(slurp(w.input) == input_text);
+  CHECK(slurp(w.db / "09_01.bvh") == db_text);
+  CHECK(slurp(states) == states_text);
+  CHECK(fs::is_symlink(link));
+}
+
+namespace {
+
+/// The names in `dir` (not recursive), sorted.
+std::vector<std::string> names_in(const fs::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& e : fs::directory_iterator(dir)) out.push_back(e.path().filename().string());
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("posegraft-repair refuses to replace a device node and leaves the other outputs alone", "[cli]") {
+  Workspace w;
+  const fs::path device = w.dir / "device", labels = w.dir / "labels.csv";
+  REQUIRE(::mknod(device.c_str(), S_IFCHR | 0666, makedev(1, 7)) == 0);  // what /dev/full is (we run as root)
+  w.write(labels, "old labels\n");
+  const Run r = w.run(w.base() + " --output \"" + device.string() + "\" --labels \"" + labels.string() + "\"");
+  INFO(r.err);
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.err, Catch::StartsWith("posegraft-repair: " + device.string()) && Catch::Contains("refusing to replace a character device"));
+  struct stat st;
+  REQUIRE(::lstat(device.c_str(), &st) == 0);
+  CHECK(S_ISCHR(st.st_mode));
+  CHECK(slurp(labels) == "old labels\n");
+}
+
+TEST_CASE("posegraft-repair on a full disk (file-size limit): old outputs untouched, no temporary", "[cli]") {
+  Workspace w;
+  const fs::path out = w.dir / "out.bvh", labels = w.dir / "labels.csv", html = w.dir / "player.html";
+  w.write(out, "old out\n");
+  w.write(labels, "old labels\n");
+  w.write(html, "old html\n");
+  const std::vector<std::string> before = names_in(w.dir);
+  // 400 kB: LABELS.csv (~280 kB) and the page (~270 kB) fit, OUT.bvh (~530 kB) does not.
+  Run r;
+  w.wait(w.start(w.base() + " --output \"" + out.string() + "\" --labels \"" + labels.string() + "\" --html \"" + html.string() + "\"",
+                 400000),
+         r);
+  INFO(r.err);
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.err, Catch::StartsWith("posegraft-repair: " + out.string()) && Catch::Contains("File too large"));
+  CHECK(slurp(out) == "old out\n");
+  CHECK(slurp(labels) == "old labels\n");
+  CHECK(slurp(html) == "old html\n");
+  std::vector<std::string> after = names_in(w.dir);
+  after.erase(std::remove(after.begin(), after.end(), "stdout.txt"), after.end());
+  after.erase(std::remove(after.begin(), after.end(), "stderr.txt"), after.end());
+  CHECK(after == before);
+}
+
+TEST_CASE("posegraft-repair killed while writing: no temporary, old outputs or all new ones", "[cli]") {
+  Workspace w;
+  const fs::path out_dir = w.dir / "outputs";
+  fs::create_directory(out_dir);
+  const fs::path out = out_dir / "out.bvh", labels = out_dir / "labels.csv", html = out_dir / "player.html";
+  const std::string args =
+      w.base() + " --output \"" + out.string() + "\" --labels \"" + labels.string() + "\" --html \"" + html.string() + "\"";
+  int killed_while_writing = 0;
+  for (int attempt = 0; attempt < 10 && killed_while_writing < 3; ++attempt) {
+    w.write(out, "old out\n");
+    w.write(labels, "old labels\n");
+    w.write(html, "old html\n");
+    // The moment a file is created in the outputs' folder (a temporary: the run is
+    // writing), the run gets SIGTERM or SIGINT.
+    const int watch_fd = ::inotify_init1(IN_CLOEXEC);
+    REQUIRE(watch_fd >= 0);
+    REQUIRE(::inotify_add_watch(watch_fd, out_dir.c_str(), IN_CREATE) >= 0);
+    const pid_t pid = w.start(args);
+    alignas(inotify_event) char buffer[4096];
+    const ssize_t got = ::read(watch_fd, buffer, sizeof buffer);
+    const int signal_number = attempt % 2 ? SIGINT : SIGTERM;
+    if (got > 0) ::kill(pid, signal_number);
+    ::close(watch_fd);
+    Run r;
+    const int status = w.wait(pid, r);
+    INFO("attempt " << attempt << ": " << r.err);
+    // Old outputs, or (the signal came after the renames) every output this run's.
+    const bool all_old = slurp(out) == "old out\n" && slurp(labels) == "old labels\n" && slurp(html) == "old html\n";
+    const bool all_new = Catch::startsWith(slurp(out), "HIERARCHY") && Catch::startsWith(slurp(labels), "frame,joint,label\n") &&
+                         Catch::startsWith(slurp(html), "<!DOCTYPE html>");
+    CHECK((all_old || all_new));
+    if (WIFSIGNALED(status)) {
+      CHECK(WTERMSIG(status) == signal_number);  // still dies of the signal
+      killed_while_writing += all_old;
+    } else {
+      CHECK(r.exit_code == 0);
+      CHECK(all_new);
+    }
+    CHECK(names_in(out_dir) == std::vector<std::string>{"labels.csv", "out.bvh", "player.html"});  // no temporary
+  }
+  CHECK(killed_while_writing > 0);
+}
+
+TEST_CASE("posegraft-repair skips unusable database files with a warning naming each, and a count", "[cli]") {
+  Workspace w;
+  const fs::path out = w.dir / "out.bvh";
+  const Run clean = w.run(w.base() + " --output \"" + out.string() + "\"");
+  REQUIRE(clean.exit_code == 0);
+  std::string truncated = slurp(w.db / "09_05.bvh");
+  truncated.resize(truncated.size() / 2);
+  w.write(w.db / "broken.bvh", truncated);
+  w.write(w.db / "fast.bvh", "HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n CHANNELS 1 Xrotation\n}\nMOTION\nFrames: 1\nFrame Time: 1e-9\n0\n");
+  fs::create_directory(w.db / "folder.bvh");
+  const Run r = w.run(w.base() + " --output \"" + out.string() + "\"");
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  // the database of the four good files, as without the bad ones
+  const auto samples = [](const std::string& summary) { return summary.substr(summary.find("database "), 30); };
+  CHECK(samples(r.out) == samples(clean.out));
+  CHECK_THAT(r.err, Catch::Contains("posegraft-repair: warning: database file skipped: " + (w.db / "broken.bvh").string() + ":") &&
+                        Catch::Contains("truncated"));
+  CHECK_THAT(r.err, Catch::Contains("database file skipped: " + (w.db / "fast.bvh").string() + ":9: frame time 1e-09 s"));
+  CHECK_THAT(r.err, Catch::Contains("database file skipped: " + (w.db / "folder.bvh").string() + ": not a regular file (a directory)"));
+  CHECK_THAT(r.err, Catch::Contains("posegraft-repair: warning: 3 of 7 database files skipped\n"));
+  CHECK(line_count(r.err) == 4);
+  CHECK(io::read_bvh(out.string()).motion.frame_count() == 317);
+  // Nothing usable at all: an error naming the folder, and no output.
+  for (const char* f : {"09_01.bvh", "09_05.bvh", "07_12.bvh", "13_11.bvh"}) fs::remove(w.db / f);
+  fs::remove(out);
+  const Run none = w.run(w.base() + " --output \"" + out.string() + "\"");
+  CHECK(none.exit_code == 1);
+  CHECK_THAT(none.err, Catch::Contains("posegraft-repair: " + w.db.string() + ": no usable .bvh file in the database folder (all 3 skipped)"));
+  CHECK_FALSE(fs::exists(out));
 }

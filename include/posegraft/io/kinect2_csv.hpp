@@ -4,8 +4,9 @@
 // Format: one line per frame, no header, comma separated, a trailing comma:
 //   ticks, then 25 x (X, Y, Z, TrackingState)   -> 101 values, 102 fields
 //   * ticks: timestamp in 100-ns Kinect ticks; only differences matter. Must
-//     strictly increase from line to line, and stay within 2^50 ticks (3.5 years)
-//     of the first line.
+//     increase by at least 10000 ticks (1 ms: at most 1000 Hz) from line to line,
+//     stay within 2^50 ticks (3.5 years) of the first line, and the mean rate
+//     over the file must be at least 1 Hz (kMinFrameRateHz, kMaxFrameRateHz).
 //   * joints in Kinect v2 JointType order (SpineBase 0 ... ThumbRight 24; names in
 //     kKinect2JointNames, the same as layouts::kinect_v2(), whose
 //     JointDesc::source_index is this order).
@@ -16,6 +17,8 @@
 //   * TrackingState: 0 NotTracked -> JointState::missing, 1 Inferred ->
 //     JointState::inferred, 2 Tracked -> JointState::tracked.
 // The trailing comma is optional; blank lines are ignored; LF or CRLF.
+// One person per file (the format has no body id): a torso that jumps between two
+// places from line to line is refused (kKinect2MaxTorsoJump_m).
 //
 // Errors: posegraft::Error "file:line: field N (what): what was expected".
 //
@@ -24,6 +27,7 @@
 
 #include "posegraft/error.hpp"
 #include "posegraft/io/text_file.hpp"
+#include "posegraft/motion.hpp"
 #include "posegraft/pose.hpp"
 
 #include <glm/glm.hpp>
@@ -37,6 +41,16 @@
 namespace posegraft::io {
 
 inline constexpr int kKinect2JointCount = 25;
+/// Consecutive timestamps at least 1 ms (10000 ticks) apart: at most kMaxFrameRateHz.
+inline constexpr long long kKinect2MinTickSpacing = 10000;
+/// One person per file: the format carries no body id, so a file holding two people
+/// (a recorder writing every tracked body, or one that switched bodies) cannot be
+/// split. It shows as a torso (mean of the SpineBase, SpineMid and SpineShoulder rows
+/// that are not NotTracked) moving more than kKinect2MaxTorsoJump_m and faster than
+/// kKinect2MaxTorsoSpeed_m_s between consecutive lines; such a file is refused. (The
+/// four sample recordings move their torso at most 0.047 m and 1.4 m/s per frame.)
+inline constexpr double kKinect2MaxTorsoJump_m = 0.5;
+inline constexpr double kKinect2MaxTorsoSpeed_m_s = 10.0;
 
 /// Kinect v2 JointType names, in JointType order.
 inline constexpr std::array<const char*, kKinect2JointCount> kKinect2JointNames = {
@@ -71,7 +85,7 @@ inline std::vector<Kinect2Frame> parse_kinect2_csv(std::string_view text, const 
   std::string_view line;
   std::vector<std::string_view> fields;
   std::vector<Kinect2Frame> frames;
-  long long first_ticks = 0, previous_ticks = 0;
+  long long first_ticks = 0, previous_ticks = 0, last_line = 0;
   const auto describe = [](int k) {  // k: 0-based field index
     if (k == 0) return std::string("field 1 (timestamp)");
     const int j = (k - 1) / 4, c = (k - 1) % 4;
@@ -98,7 +112,12 @@ inline std::vector<Kinect2Frame> parse_kinect2_csv(std::string_view text, const 
     if (frames.empty()) {
       first_ticks = t;
     } else if (t <= previous_ticks) {
-      fail(0, "timestamp " + std::string(fields[0]) + " does not increase (previous line: " + std::to_string(previous_ticks) + ")");
+      fail(0, "timestamp " + std::string(fields[0]) + " does not increase (previous line: " + std::to_string(previous_ticks) +
+                  (t == previous_ticks ? "; two bodies of one frame? this format has no body id: one person per file)" : ")"));
+    } else if (t - previous_ticks < kKinect2MinTickSpacing) {
+      fail(0, "timestamp " + std::string(fields[0]) + " is only " + std::to_string(t - previous_ticks) +
+                  " ticks after the previous line's: a frame rate above 1000 Hz (a Kinect v2 delivers 30 Hz, at "
+                  "least 10000 ticks = 1 ms apart expected)");
     }
     // Times are seconds since the first frame, in double: beyond 2^50 ticks (3.5 years)
     // consecutive ticks could round to the same time (fuzzing finding,
@@ -125,7 +144,38 @@ inline std::vector<Kinect2Frame> parse_kinect2_csv(std::string_view text, const 
       else if (f == "2") frame.state[ju] = JointState::tracked;
       else fail(k, "expected a tracking state 0 (not tracked), 1 (inferred) or 2 (tracked), found " + quote(f));
     }
+    if (!frames.empty()) {
+      glm::vec3 now(0.f), before(0.f);
+      int n = 0;
+      for (const std::size_t j : {std::size_t(0), std::size_t(1), std::size_t(20)}) {  // SpineBase, SpineMid, SpineShoulder
+        if (frame.state[j] == JointState::missing || frames.back().state[j] == JointState::missing) continue;
+        now += frame.position_m[j];
+        before += frames.back().position_m[j];
+        ++n;
+      }
+      if (n > 0) {
+        const double jump_m = glm::length(now - before) / static_cast<double>(n);
+        const double dt_s = frame.time_s - frames.back().time_s;
+        if (jump_m > kKinect2MaxTorsoJump_m && jump_m > kKinect2MaxTorsoSpeed_m_s * dt_s) {
+          std::string m = "the torso is ";
+          append_number(m, jump_m, 3);
+          m += " m from the previous line's, ";
+          append_number(m, dt_s, 3);
+          m += " s later: two people in one file (interleaved, or the tracker switched bodies); this format has no "
+               "body id to split them by, so cut the recording per person";
+          throw Error(name, lines.number(), m);
+        }
+      }
+    }
     frames.push_back(frame);
+    last_line = lines.number();
+  }
+  // The mean rate (what posegraft-repair resamples its database to) at least 1 Hz.
+  if (frames.size() > 1 && frames.back().time_s > static_cast<double>(frames.size() - 1) / kMinFrameRateHz) {
+    std::string m = std::to_string(frames.size()) + " frames over ";
+    append_number(m, frames.back().time_s, 6);
+    m += " s: a mean frame rate below 1 Hz (expected 1 to 1000 Hz; a Kinect v2 delivers 30 Hz)";
+    throw Error(name, last_line, m);
   }
   return frames;
 }
