@@ -276,6 +276,7 @@ int run(const Options& o) {
   if (motions.empty()) throw Error(o.database, 0, "no usable .bvh file in the database folder (all " + std::to_string(skipped.size()) + " skipped)");
   DatabaseOptions db_options;
   db_options.frame_rate_hz = motion.frame_rate_hz();  // the database runs at the input's rate
+  db_options.skip_leading_frames = 0;                 // load_motions_for cut the conversion frames
   db_options.mirror = o.mirror;
   const PoseDatabase database = PoseDatabase::build(skeleton, motions, db_options);
   LimitTable limits = o.limits.empty() ? posegraft_examples::limits_for(skeleton, motions) : LimitTable::load(o.limits, skeleton);
@@ -311,7 +312,24 @@ int run(const Options& o) {
   double seconds = 0.0;
   Frame frame(skeleton.joint_count());
   posegraft_examples::RunRecord record;
-  for (std::size_t f = 0; f < motion.frames.size(); ++f) {
+  // A converted file's leading T-pose and blend (conversion_frames) are no motion of the
+  // person: they pass through unchanged, every joint labelled missing (nothing of the
+  // person was measured), and never reach the pipeline, whose stream starts after them.
+  const auto passed = static_cast<std::size_t>(conversion_frames(motion));
+  PipelineOutput through;
+  through.labels.joint_count = skeleton.joint_count();
+  through.labels.label.fill(Label::missing);
+  through.replaced.fill(false);
+  through.replacement_weight.fill(0.f);
+  for (std::size_t f = 0; f < passed; ++f) {
+    frame.time_s = static_cast<double>(f) * motion.frame_time_s;
+    frame.pose = motion.frames[f];
+    through.pose = motion.frames[f];
+    if (!o.html.empty()) record.add(frame, through);
+    repaired.frames.push_back(motion.frames[f]);
+    labels[f].fill(to_string(Label::missing));
+  }
+  for (std::size_t f = passed; f < motion.frames.size(); ++f) {
     if (kinect) {
       frame = sensor.frames[f];  // real time stamps and the tracker's states
     } else {
@@ -374,9 +392,10 @@ int run(const Options& o) {
         flagged_by_cue[static_cast<std::size_t>(Cue::range_of_motion)],
         flagged_by_cue[static_cast<std::size_t>(Cue::interference)],
         flagged_by_cue[static_cast<std::size_t>(Cue::hierarchy)], replaced_joint_frames,
-        1e6 * seconds / static_cast<double>(motion.frame_count()));
+        1e6 * seconds / static_cast<double>(std::max<std::size_t>(1, motion.frames.size() - passed)));
     if (o.search_work_limit > 0) std::printf("; searches cut by the work limit %lld", searches_cut);
     if (o.history_frames > 0) std::printf("; frames replaced from the stream's own history %lld", from_history);
+    if (passed > 0) std::printf("; leading conversion frames (T-pose and blend) passed through unrepaired %zu", passed);
     std::printf("\n");
     if (kinect) print_plausibility(skeleton, sensor.frames, motion, repaired, pipeline.confidence());
   }

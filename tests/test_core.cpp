@@ -1,8 +1,10 @@
 // Core types: Skeleton validation, layouts, FK, rotation math, mirroring.
 #include <posegraft/posegraft.hpp>
+#include <posegraft/io/bvh.hpp>
 
 #include <catch2/catch.hpp>
 
+#include <filesystem>
 #include <random>
 
 using namespace posegraft;
@@ -156,4 +158,36 @@ TEST_CASE("Mirroring a pose mirrors its FK positions and is an involution", "[ki
   for (int j = 0; j < s.joint_count(); ++j)
     CHECK(math::geodesic_angle(back.local_rotations[static_cast<std::size_t>(j)],
                                p.local_rotations[static_cast<std::size_t>(j)]) < 1e-6f);
+}
+
+TEST_CASE("conversion_frames: a converted file's T-pose and blend, nothing of performed motion", "[motion]") {
+  // Every sample CMU clip starts with the conversion's T-pose and a blend of 3-4 frames at
+  // 120 fps (1 frame at 30 fps); without them, nothing is found.
+  const std::string dir = std::string(POSEGRAFT_SAMPLE_DATA_DIR) + "/cmu";
+  int files = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir)) {
+    if (e.path().extension() != ".bvh") continue;
+    INFO(e.path().filename().string());
+    ++files;
+    Motion m = io::read_bvh(e.path().string()).motion;
+    const int k = conversion_frames(m);
+    CHECK(k >= 4);
+    CHECK(k <= 5);
+    CHECK(conversion_frames(resample(m, 30.0)) == 2);
+    m.frames.erase(m.frames.begin(), m.frames.begin() + k);
+    CHECK(conversion_frames(m) == 0);
+  }
+  CHECK(files > 0);
+  // a T-pose held still: only its first frame; a motion that starts elsewhere: none
+  Motion held;
+  held.skeleton = layouts::kinect_v2();
+  held.frames.assign(40, Pose(held.skeleton.joint_count()));
+  const int el = held.skeleton.index_of("ElbowLeft");
+  for (std::size_t f = 0; f < held.frames.size(); ++f)
+    held.frames[f].local_rotations[static_cast<std::size_t>(el)] = math::from_axis_angle(glm::vec3(1, 0, 0), 0.01f * static_cast<float>(f));
+  CHECK(conversion_frames(held) == 1);
+  for (Pose& p : held.frames) p.local_rotations[static_cast<std::size_t>(el)] = math::from_axis_angle(glm::vec3(1, 0, 0), 0.5f) * p.local_rotations[static_cast<std::size_t>(el)];
+  CHECK(conversion_frames(held) == 0);
+  Motion empty;
+  CHECK(conversion_frames(empty) == 0);
 }

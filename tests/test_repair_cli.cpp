@@ -206,6 +206,35 @@ TEST_CASE("posegraft-repair writes the repaired motion and the labels", "[cli]")
   CHECK_THAT(page, !Catch::Contains("http://") && !Catch::Contains("https://"));
 }
 
+TEST_CASE("posegraft-repair: a clean clip comes out as it went in; its T-pose and blend pass through labelled missing", "[cli]") {
+  // 07_01 at its own 120 fps, no fault: the conversion's T-pose and blend (frames 0-4) are
+  // passed through and kept out of the stream and the database; the motion after them is
+  // left as measured (before: 27 mm off over the first second, the pipeline taking the
+  // T-pose for motion).
+  Workspace w;
+  const fs::path out = w.dir / "out.bvh", labels = w.dir / "labels.csv";
+  const Run r = w.run(w.base() + " --output \"" + out.string() + "\" --labels \"" + labels.string() + "\"");
+  INFO(r.err << r.out);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.out, Catch::Contains("leading conversion frames (T-pose and blend) passed through unrepaired 5"));
+  const io::BvhFile in = io::read_bvh(w.input.string());
+  const io::BvhFile rep = io::read_bvh(out.string());
+  REQUIRE(rep.motion.frame_count() == in.motion.frame_count());
+  const Skeleton& s = in.motion.skeleton;
+  for (int f = 0; f < 5; ++f) CHECK(mean_error_mm(s, rep.motion, in.motion, f, f + 1) < 0.01);
+  const int second = static_cast<int>(std::lround(1.0 / in.motion.frame_time_s));
+  CHECK(mean_error_mm(s, rep.motion, in.motion, 5, second) < 1.0);
+  CHECK(mean_error_mm(s, rep.motion, in.motion, 5, in.motion.frame_count()) < 1.0);
+  std::istringstream lines(slurp(labels));
+  std::string line;
+  std::getline(lines, line);
+  while (std::getline(lines, line)) {
+    const int frame = std::stoi(line.substr(0, line.find(',')));
+    const std::string label = line.substr(line.rfind(',') + 1);
+    if (frame < 5) CHECK(label == "missing");
+  }
+}
+
 TEST_CASE("posegraft-repair --search-work-limit cuts the search and the summary says how often", "[cli]") {
   Workspace w;
   const fs::path out = w.dir / "out.bvh";
@@ -215,13 +244,19 @@ TEST_CASE("posegraft-repair --search-work-limit cuts the search and the summary 
     const std::size_t at = summary.find(key);
     return at == std::string::npos ? -1LL : std::stoll(summary.substr(at + key.size()));
   };
-  const Run exact = w.run(w.base() + " --output \"" + out.string() + "\" --search-work-limit 0");
+  // a clean clip needs no search: a knee bent backwards for 2 s makes the pipeline search
+  io::BvhFile edited = io::read_bvh(w.input.string());
+  bend_backwards(edited.motion, edited.motion.skeleton.index_of("lShin"), 60, 240);
+  const fs::path faulty = w.dir / "faulty.bvh";
+  io::write_bvh(faulty.string(), edited.motion, edited.layout);
+  const std::string base = "--database \"" + w.db.string() + "\" --input \"" + faulty.string() + "\"";
+  const Run exact = w.run(base + " --output \"" + out.string() + "\" --search-work-limit 0");
   REQUIRE(exact.exit_code == 0);
   CHECK_THAT(exact.out, !Catch::Contains("searches cut"));  // the exact search: nothing to report
-  const Run bounded = w.run(w.base() + " --output \"" + out.string() + "\"");  // the default: PipelineConfig's limit
+  const Run bounded = w.run(base + " --output \"" + out.string() + "\"");  // the default: PipelineConfig's limit
   REQUIRE(bounded.exit_code == 0);
   CHECK(cut_count(bounded.out) >= 0);
-  const Run cut = w.run(w.base() + " --output \"" + out.string() + "\" --search-work-limit 1");
+  const Run cut = w.run(base + " --output \"" + out.string() + "\" --search-work-limit 1");
   INFO(cut.err);
   REQUIRE(cut.exit_code == 0);
   CHECK(line_count(cut.out) == 1);

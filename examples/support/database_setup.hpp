@@ -53,7 +53,8 @@ inline std::vector<std::string> bvh_files(const std::string& dir, const std::vec
   return files;
 }
 
-/// The motions of `files` expressed on `target`: a file of the same skeleton is used
+/// The motions of `files` expressed on `target`, without their leading conversion frames
+/// (posegraft::conversion_frames: a T-pose and its blend): a file of the same skeleton is used
 /// as it is; another rig is retargeted through its built-in joint map (CMU BVH ->
 /// nite2 / kinect_v2 / azure_kinect). Throws posegraft::Error naming the file when a
 /// file cannot be read or no map exists -- unless `skipped` is given: then such a file
@@ -67,6 +68,10 @@ inline std::vector<posegraft::Motion> load_motions_for(const posegraft::Skeleton
   for (const std::string& f : files) {
     try {
       posegraft::io::BvhFile clip = posegraft::io::read_bvh(f);
+      // a converted file's T-pose and blend are no motion anyone performed
+      const int conversion = posegraft::conversion_frames(clip.motion);
+      if (conversion > 0 && conversion < clip.motion.frame_count())
+        clip.motion.frames.erase(clip.motion.frames.begin(), clip.motion.frames.begin() + conversion);
       if (same_skeleton(clip.motion.skeleton, target)) {
         motions.push_back(std::move(clip.motion));
         continue;
@@ -88,13 +93,17 @@ inline std::vector<posegraft::Motion> load_motions_for(const posegraft::Skeleton
 
 /// The range-of-motion limits a pipeline over `motions` uses: the literature table of
 /// `skeleton` widened by the extents learned from the motions (docs/confidence.md:
-/// percentile 99.9 + 10 degrees, hinge screening; the kCmuConversionFrames leading
-/// frames of CMU files, the conversion's T-pose and its blend, are skipped).
+/// percentile 99.9 + 10 degrees, hinge screening; each motion's leading conversion frames,
+/// a T-pose and its blend (posegraft::conversion_frames), are left out).
 inline posegraft::LimitTable limits_for(const posegraft::Skeleton& skeleton, const std::vector<posegraft::Motion>& motions) {
   posegraft::LearnOptions options;
   options.widen_only = true;
-  options.skip_leading_frames = posegraft::kCmuConversionFrames;
-  return posegraft::LimitTable::learn(skeleton, motions, posegraft::LimitTable::defaults_for(skeleton), options);
+  std::vector<posegraft::Motion> performed = motions;
+  for (posegraft::Motion& m : performed) {
+    const int conversion = posegraft::conversion_frames(m);
+    if (conversion > 0 && conversion < m.frame_count()) m.frames.erase(m.frames.begin(), m.frames.begin() + conversion);
+  }
+  return posegraft::LimitTable::learn(skeleton, performed, posegraft::LimitTable::defaults_for(skeleton), options);
 }
 
 }  // namespace posegraft_examples

@@ -11,6 +11,7 @@
 #include "posegraft/pose.hpp"
 #include "posegraft/skeleton.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -64,6 +65,40 @@ inline Pose sample_motion(const Motion& motion, double t_s) {
     out.local_rotations[ju] = math::slerp(p0.local_rotations[ju], p1.local_rotations[ju], a);
   }
   return out;
+}
+
+/// Frames at the start of `motion` that are no performed motion but a file converter's: a
+/// rest pose in frame 0 (every joint that moves in the clip within 15 degrees of its rest
+/// rotation: a T-pose) and the blend out of it, the frames of the first 0.1 s reached by a
+/// step of more than 5 degrees that is more than half the largest step so far (an ease
+/// from the rest pose into the motion). The CMU conversion (../shared/data/mocap/cmu)
+/// starts every clip so: frame 0 a T-pose, frames 1-4 easing out in steps of about 24, 24,
+/// 20, 14 degrees at 120 fps, then steps of a few degrees. 0 when frame 0 is no rest pose.
+/// Keep such frames out of databases, limit learning and a stream's state: they read as a
+/// body that flies from a T-pose into the motion.
+inline int conversion_frames(const Motion& motion) {
+  constexpr float kRestRad = 15.f * math::kPi / 180.f;
+  constexpr float kStepRad = 5.f * math::kPi / 180.f;
+  const int n = motion.skeleton.joint_count(), frames = motion.frame_count();
+  if (frames < 2 || n == 0 || !(motion.frame_time_s > 0.0)) return 0;
+  const auto rotation = [&](int f, int j) -> const glm::quat& {
+    return motion.frames[static_cast<std::size_t>(f)].local_rotations[static_cast<std::size_t>(j)];
+  };
+  for (int j = 1; j < n; ++j) {
+    bool moves = false;
+    for (int f = 1; f < frames && !moves; ++f) moves = math::geodesic_angle(rotation(f, j), rotation(0, j)) > 1e-4f;
+    if (moves && math::geodesic_angle(rotation(0, j), math::identity()) > kRestRad) return 0;
+  }
+  const int limit = std::min(frames, static_cast<int>(std::ceil(0.1 / motion.frame_time_s)) + 1);
+  float peak = 0.f;
+  int first_motion = 1;
+  for (; first_motion < limit; ++first_motion) {
+    float step = 0.f;  // the fastest joint's step into this frame
+    for (int j = 1; j < n; ++j) step = std::max(step, math::geodesic_angle(rotation(first_motion - 1, j), rotation(first_motion, j)));
+    if (step <= kStepRad || step <= 0.5f * peak) break;
+    peak = std::max(peak, step);
+  }
+  return first_motion;
 }
 
 /// The motion resampled to `frame_rate_hz` (e.g. 120 fps CMU capture to a 30 fps
