@@ -335,6 +335,7 @@ int run(const Options& o) {
     } else {
       frame.time_s = static_cast<double>(f) * motion.frame_time_s;
       frame.pose = motion.frames[f];
+      frame.state.fill(JointState::tracked);  // STATES.csv rows hold for their own frame only
     }
     if (!states.empty()) {
       for (int j = 0; j < skeleton.joint_count(); ++j) {

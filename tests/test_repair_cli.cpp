@@ -441,6 +441,14 @@ TEST_CASE("posegraft-repair uses the sensor states and completes missing joints"
     differs += math::geodesic_angle(q, in.motion.frames[static_cast<std::size_t>(f)].local_rotations[elbow]) > 1e-3f;
   }
   CHECK(differs > 40);
+  // A state holds for its own frame only: after the rows end the joints are the sensor's
+  // again (they stayed missing / inferred to the end of the clip before), trusted within
+  // release_s and shown as measured once the crossfade back is over.
+  const int back = static_cast<int>(std::lround((ConfidenceConfig{}.release_s + IntegratorConfig{}.crossfade_s) / in.motion.frame_time_s));
+  for (int f = 160 + back; f < in.motion.frame_count(); ++f)
+    CHECK_THAT(text, Catch::Contains(std::to_string(f) + ",lForeArm,confident\n"));
+  for (int f = 210 + back; f < in.motion.frame_count(); ++f) CHECK_THAT(text, Catch::Contains(std::to_string(f) + ",rShin,confident\n"));
+  CHECK(mean_error_mm(in.motion.skeleton, rep.motion, in.motion, 210 + 2 * back, in.motion.frame_count()) < 0.5);
 }
 
 TEST_CASE("posegraft-repair accepts a 30 fps input with a 120 fps database", "[cli]") {
