@@ -556,8 +556,17 @@ TEST_CASE("Resumption: the step that ends a long flip or a freeze neither fires 
     const std::vector<ConfidenceLabels> a = run(with, flip), b = run(without, flip);
     check_flagged(s, a[30], el, Cue::continuity);  // the flip itself
     for (std::size_t t = 54; t < 120; ++t) CHECK(a[t].label[ue] == Label::confident);  // back: confident from the undo on
-    CHECK(b[54].label[ue] == Label::low);  // without the rule the undo latched as a new flip
-    CHECK(b[64].label[ue] == Label::low);
+    // a roll flip is held until its undo, beyond jump_latch_max_s (0.5 s), and repaired in
+    // place: the measurement times unflip is the elbow without the flip
+    CHECK(a[50].label[ue] == Label::low);
+    CHECK(a[50].flipped[ue]);
+    CHECK(math::geodesic_angle(flip[50].pose.local_rotations[ue] * a[50].unflip[ue],
+                               math::normalize_or_identity(flip[50].pose.local_rotations[ue] *
+                                                           math::from_axis_angle(limits.limit(el).axis, -170.f * kDeg))) < 1e-3f);
+    // without the rule the undo still ends the latch (a step back), but fires itself and
+    // holds the tracker's first good frames low until the elbow moves consistently again
+    CHECK(b[54].label[ue] == Label::low);
+    CHECK(b[70].label[ue] == Label::confident);
     // a frozen elbow for 20 frames, then tracked again
     std::vector<Frame> frozen = to_frames(synthetic_motion(s, 120));
     for (std::size_t t = 31; t < 50; ++t) frozen[t].pose.local_rotations[ue] = frozen[30].pose.local_rotations[ue];

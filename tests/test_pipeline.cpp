@@ -449,3 +449,52 @@ TEST_CASE("Pipeline::set_search_stats counts the search's work; the default boun
   CHECK(exact_stats.boxes == frozen.boxes);
   CHECK(exact_stats.rows == frozen.rows);
 }
+
+TEST_CASE("A twist flip keeps the measured bone directions: joint centres stay within 5 mm", "[pipeline]") {
+  // A tracker turns a bone's roll by 170 degrees for 1.5 s while the person moves on, in
+  // either model: (local) the joint's local rotation turned about its bone, the children
+  // as they were; (global) the bone's global orientation turned, so the child's local
+  // rotation is turned back and every joint centre stays where it was (a Kinect's twist
+  // flip). The flip is repaired in place (ConfidenceLabels::flipped): the roll turned
+  // back, the measured bone direction and the motion since kept. Goal (issue 21): joint
+  // centres within 5 mm; holding or a database rotation moves them by centimetres.
+  HeldOut h = make_held_out("13_26");
+  const Skeleton& s = h.truth.skeleton;
+  const int arm = s.index_of("lShldr"), fore = s.index_of("lForeArm");
+  REQUIRE(arm >= 0);
+  REQUIRE(fore >= 0);
+  const glm::quat flip = math::from_axis_angle(bone_axis(s, arm), 170.f * math::kPi / 180.f);
+  for (const bool global : {false, true}) {
+    INFO((global ? "global" : "local") << " flip model");
+    Pipeline<> pipeline(h.database, h.limits);
+    Frame frame(s.joint_count());
+    const int first = 60, last = first + static_cast<int>(std::lround(1.5 / h.truth.frame_time_s));
+    REQUIRE(last + 30 < h.truth.frame_count());
+    double sum_mm = 0.0, worst_mm = 0.0;
+    int flipped = 0;
+    for (int f = 0; f < last + 30; ++f) {
+      const Pose& truth = h.truth.frames[static_cast<std::size_t>(f)];
+      frame.time_s = f * h.truth.frame_time_s;
+      frame.pose = truth;
+      if (f >= first && f < last) {
+        glm::quat& q = frame.pose.local_rotations[static_cast<std::size_t>(arm)];
+        q = math::normalize_or_identity(q * flip);
+        if (global) {
+          glm::quat& c = frame.pose.local_rotations[static_cast<std::size_t>(fore)];
+          c = math::normalize_or_identity(glm::conjugate(flip) * c);
+        }
+      }
+      const PipelineOutput& out = pipeline.process(frame);
+      if (f < first) continue;
+      flipped += f < last && out.labels.flipped[static_cast<std::size_t>(arm)];
+      const double mm = 1000.0 * eval::mean_joint_position_error_m(s, out.pose, truth);
+      sum_mm += mm;
+      worst_mm = std::max(worst_mm, mm);
+    }
+    const double mean_mm = sum_mm / (last + 30 - first);
+    WARN((global ? "global" : "local") << " flip model: joint centres " << mean_mm << " mm on average, at worst " << worst_mm << " mm");
+    CHECK(flipped == last - first);  // repaired in place from the flip to its undo
+    CHECK(mean_mm < 5.0);
+    CHECK(worst_mm < 15.0);
+  }
+}

@@ -112,6 +112,17 @@ struct ConfidenceLabels {
   /// scatters around the motion instead of leaving it, so its low-passed value is an
   /// estimate of the pose (PipelineConfig::noisy_smoothing_s). False otherwise.
   std::array<bool, kMaxJoints> noisy;
+  /// True while the joint is held low by a roll flip (continuity: a single step of
+  /// jump_latch_rad or more that turned the bone about itself, not yet undone): the
+  /// measurement is the true rotation with its roll turned by the flip, so measurement *
+  /// unflip[j] undoes the roll, keeps the measured bone direction and the motion since.
+  std::array<bool, kMaxJoints> flipped;
+  /// With flipped[j]: the repaired rotation is unflip_left[j] * measurement * unflip[j]:
+  /// unflip = conj(the flip's twist about the bone axis) for the flipped joint itself;
+  /// unflip_left = the parent's flip twist for a child whose local rotation the tracker
+  /// turned the other way (its global orientation kept). Identity otherwise.
+  std::array<glm::quat, kMaxJoints> unflip;
+  std::array<glm::quat, kMaxJoints> unflip_left;
 
   ConfidenceLabels() noexcept {
     label.fill(Label::confident);
@@ -122,6 +133,9 @@ struct ConfidenceLabels {
     sensor.fill(1.f);
     evaluated.fill(true);
     noisy.fill(false);
+    flipped.fill(false);
+    unflip.fill(math::identity());
+    unflip_left.fill(math::identity());
   }
 };
 
@@ -391,6 +405,12 @@ class JointConfidence {
   std::array<glm::quat, kMaxJoints> latch_from_{};  ///< rotation before the flip
   std::array<glm::quat, kMaxJoints> flip_step_{};   ///< the last flip's step, conj(q_before) q_after
   std::array<float, kMaxJoints> flip_rad_{};        ///< its angle (0 = no flip recorded)
+  std::array<bool, kMaxJoints> roll_flip_{};        ///< the step turned the bone about itself
+  std::array<glm::quat, kMaxJoints> flip_twist_{};  ///< the step's twist about the bone axis
+  std::array<glm::vec3, kMaxJoints> bone_axis_{};   ///< the bone axis in the joint's frame (setup)
+  std::array<double, kMaxJoints> flip_at_s_{};      ///< when the last flip was recorded
+  std::array<bool, kMaxJoints> follows_parent_{};   ///< the flip's step undid the parent's flip (global orientation kept)
+  std::array<bool, kMaxJoints> was_confident_{};    ///< confident and judged in the previous frame
   std::array<double, kMaxJoints> flip_until_s_{};   ///< the record is forgotten then
   std::array<bool, kMaxJoints> frozen_active_{};    ///< the frozen rule fired in the previous frame
   std::array<bool, kMaxJoints> oscillating_{};      ///< the jitter test fired during this continuity run
@@ -526,6 +546,7 @@ void JointConfidence<Limits>::setup() {
     evaluated_[static_cast<std::size_t>(j)] = e;
   }
   orients_limb_.fill(false);
+  for (int j = 0; j < n; ++j) bone_axis_[static_cast<std::size_t>(j)] = bone_axis(skeleton_, j);
   for (int i = 0; i < body_.capsule_count(); ++i)
     if (!body_.is_trunk(i)) orients_limb_[static_cast<std::size_t>(body_.capsule(i).owner)] = true;
   ring_.setup();
@@ -543,6 +564,10 @@ void JointConfidence<Limits>::reset() noexcept {
   latch_step_rad_.fill(0.f);
   latch_until_s_.fill(-1e300);
   flip_rad_.fill(0.f);
+  roll_flip_.fill(false);
+  was_confident_.fill(false);
+  follows_parent_.fill(false);
+  flip_at_s_.fill(-1e300);
   frozen_active_.fill(false);
   oscillating_.fill(false);
   continuity_run_s_.fill(0.f);
@@ -572,6 +597,8 @@ float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now,
   speed_[ju] = 0.f;
   if (!have_prev_[ju] || !judge_time) {  // the first frame, after missing, or a gap: restart the chain
     chain_seq_[ju] = ring_.next_seq;
+    // a roll flip cannot be followed across a gap or a clock glitch: judged afresh after it
+    if (have_prev_[ju] && roll_flip_[ju]) latch_step_rad_[ju] = flip_rad_[ju] = 0.f;
     return 0.f;
   }
   const detail_confidence::MotionRing::Joint& prev = ring_.at((ring_.head - 1 + detail_confidence::MotionRing::kFrames) % detail_confidence::MotionRing::kFrames, j);
@@ -647,9 +674,31 @@ float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now,
     } else if (c.jump_latch_rad > 0.f && step >= c.jump_latch_rad) {
       latch_step_rad_[ju] = step;
       latch_from_[ju] = prev_rotation_[ju];
-      latch_until_s_[ju] = now + static_cast<double>(c.jump_latch_max_s);
       flip_step_[ju] = d;
       flip_rad_[ju] = step;
+      // A ROLL FLIP (the step turns the bone about itself, where it points stays: its swing
+      // about the bone axis under a quarter of the step) is the tracker's classic twist
+      // error: held until its undo, as long as it is remembered, and repairable in place
+      // (ConfidenceLabels::flipped). Any other jump this large is held for jump_latch_max_s.
+      // Only out of a trusted rotation: a large step after the joint was low (garbage, a
+      // fault) is as likely the tracker coming back.
+      const math::SwingTwist st = math::swing_twist(d, bone_axis_[ju]);
+      roll_flip_[ju] = was_confident_[ju] && math::angle(st.swing) < 0.25f * step;
+      flip_twist_[ju] = st.twist;
+      flip_at_s_[ju] = now;
+      // A tracker that flips a bone's roll in its GLOBAL orientation turns the child's local
+      // rotation the other way in the same frame (the child's global orientation stays):
+      // such a step follows the parent's flip, and is repaired with it.
+      const int p = skeleton_.parent(j);
+      follows_parent_[ju] = false;
+      if (p >= 0 && roll_flip_[static_cast<std::size_t>(p)] && flip_at_s_[static_cast<std::size_t>(p)] == now &&
+          latch_step_rad_[static_cast<std::size_t>(p)] > 0.f) {
+        const auto pu = static_cast<std::size_t>(p);
+        const glm::quat before = latch_from_[pu] * prev_rotation_[ju], after = latch_from_[pu] * flip_step_[pu] * q;
+        follows_parent_[ju] = was_confident_[ju] && math::geodesic_angle(before, after) < 0.25f * step;
+        roll_flip_[ju] = roll_flip_[ju] || follows_parent_[ju];
+      }
+      latch_until_s_[ju] = now + static_cast<double>(roll_flip_[ju] ? std::max(c.jump_latch_max_s, c.flip_memory_s) : c.jump_latch_max_s);
       // The record outlives the latch (an undo after it still is an undo) but not for
       // ever: state older than that must not change labels (a garbage step would otherwise
       // turn some unrelated step seconds later into a "resumption";
@@ -715,6 +764,9 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     out.decided_by[ju] = Cue::none;
     out.evaluated[ju] = evaluated_[ju];
     out.noisy[ju] = false;
+    out.flipped[ju] = false;
+    out.unflip[ju] = math::identity();
+    out.unflip_left[ju] = math::identity();
     const int p = skeleton_.parent(j);
     unknown_[ju] = state == JointState::missing || (p >= 0 && unknown_[static_cast<std::size_t>(p)]);
     if (state == JointState::missing) {
@@ -827,6 +879,17 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
       out.label[ju] = Label::low;
       out.decided_by[ju] = Cue::range_of_motion;
     }
+    if (cont_fire && latch_step_rad_[ju] > 0.f && flip_rad_[ju] > 0.f && roll_flip_[ju]) {
+      // its own roll turned back (right), or its parent's flip undone (left: the true local
+      // rotation is the parent's flip times the measured one)
+      out.flipped[ju] = true;
+      const int p = skeleton_.parent(j);
+      if (follows_parent_[ju] && p >= 0 && out.flipped[static_cast<std::size_t>(p)]) {
+        out.unflip_left[ju] = flip_twist_[static_cast<std::size_t>(p)];
+      } else {
+        out.unflip[ju] = glm::conjugate(flip_twist_[ju]);
+      }
+    }
   }
   ring_.push(now, entries_, n);
   prev_time_s_ = frame.time_s;
@@ -917,6 +980,12 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
         out.decided_by[ju] = Cue::hierarchy;
       }
     }
+  }
+  // trusted: confident, and judged (its chain did not restart here: not the frame after a
+  // gap, a clock glitch or missing data, which no cue could check)
+  for (int j = 0; j < n; ++j) {
+    const auto ju = static_cast<std::size_t>(j);
+    was_confident_[ju] = out.label[ju] == Label::confident && chain_seq_[ju] < ring_.next_seq - 1;
   }
 }
 

@@ -313,6 +313,7 @@ class Pipeline {
   std::array<bool, kMaxJoints> own_{};
   std::array<bool, kMaxJoints> smoothed_own_{};  // own_ and the estimate is the low-passed measurement
   std::array<bool, kMaxJoints> seen_late_{};     // noisy: a fade into its replacement starts from smoothed_
+  std::array<bool, kMaxJoints> trust_measured_{};  // low by hierarchy under a flipped joint: kept as measured
   // PipelineConfig::undo_leg_swap: the legs (setup) and the exchanged pose with its FK.
   LegPair legs_;
   Pose exchanged_;
@@ -517,20 +518,33 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   }
 
   // 1. Confidence of every joint.
-  out_.labels.noisy.fill(false);  // a user Confidence type that does not set it: never noisy
+  out_.labels.noisy.fill(false);  // a user Confidence type that does not set them: never noisy or flipped
+  out_.labels.flipped.fill(false);
   confidence_.evaluate(clean_, out_.labels);
 
   // Estimates from the joints' own measurements, written into Eq. 1's input: noisy joints
-  // low-passed, swapped legs exchanged back.
+  // low-passed, flipped joints turned back by their flip's step, swapped legs exchanged back.
   query_input_ = clean_.pose;
   own_.fill(false);
   smoothed_own_.fill(false);
+  trust_measured_.fill(false);
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     if (config_.noisy_smoothing_s > 0.f && smoothed_valid_[ju] && out_.labels.noisy[ju]) {
       own_[ju] = smoothed_own_[ju] = true;
       query_input_.local_rotations[ju] = smoothed_.local_rotations[ju];
     }
+    if (valid_[ju] && out_.labels.flipped[ju]) {
+      // a flip keeps what is right in the joint: the motion since, without the flip
+      own_[ju] = true;
+      query_input_.local_rotations[ju] =
+          math::normalize_or_identity(out_.labels.unflip_left[ju] * clean_.pose.local_rotations[ju] * out_.labels.unflip[ju]);
+    }
+    // a joint low only under a flipped (or so kept) parent keeps its measured local
+    // rotation: the flip turned the parent, not this joint
+    const int p = database_->skeleton().parent(j);
+    trust_measured_[ju] = p >= 0 && valid_[ju] && out_.labels.label[ju] == Label::low && out_.labels.decided_by[ju] == Cue::hierarchy &&
+                          (out_.labels.flipped[static_cast<std::size_t>(p)] || trust_measured_[static_cast<std::size_t>(p)]);
   }
   out_.legs_exchanged = try_leg_exchange();
   if (out_.legs_exchanged)
@@ -547,7 +561,7 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   bool any_own = false, any_smoothed = false, needs_database = false;
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
-    const bool confident = valid_[ju] && out_.labels.label[ju] == Label::confident;
+    const bool confident = valid_[ju] && (out_.labels.label[ju] == Label::confident || trust_measured_[ju]);
     if (confident && own_[ju]) {  // a confident joint keeps its measurement
       own_[ju] = smoothed_own_[ju] = false;
       query_input_.local_rotations[ju] = clean_.pose.local_rotations[ju];
