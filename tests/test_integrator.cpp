@@ -281,3 +281,43 @@ TEST_CASE("IntegratorInput::fade_in_fast: those joints fade in over crossfade_s,
   CHECK(weight[fast] == 1.f);
   CHECK(weight[slow] == 1.f);
 }
+
+TEST_CASE("IntegratorInput::doubtful: a replaced joint fades from its live measurement, not the held value", "[integrator]") {
+  // An elbow swinging fast (the continuity cue's speed test flags it, the measurement is
+  // right): doubtful, the output follows the measurement within the fade's share; not
+  // doubtful, it stays near the value held when the flag began.
+  Setup s;
+  IntegratorConfig config;
+  config.smoothing_s = 0.f;
+  const auto elbow = static_cast<std::size_t>(s.skeleton.index_of("ElbowLeft"));
+  Pose candidate(s.skeleton.joint_count());  // identity at the elbow
+  const Pose* candidates[] = {&candidate};
+  for (const bool doubtful : {true, false}) {
+    INFO((doubtful ? "doubtful" : "not doubtful"));
+    Integrator<> integrator(s.skeleton, nullptr, nullptr, config);
+    std::array<bool, kMaxJoints> flag{};
+    flag[elbow] = doubtful;
+    std::array<float, kMaxJoints> weight{};
+    Pose measured(s.skeleton.joint_count()), out;
+    double worst_to_measured = 0.0, worst_to_expected = 0.0;
+    for (int f = 0; f < 9; ++f) {
+      const bool low = f >= 3;  // flagged from frame 3 on, for 0.2 s
+      measured.local_rotations[elbow] = math::from_axis_angle(glm::vec3(1, 0, 0), 0.2f + 0.3f * static_cast<float>(f));  // 9 rad/s
+      s.replace.fill(false);
+      s.replace[elbow] = low;
+      IntegratorInput in = s.input(measured, candidates);
+      in.doubtful = &flag;
+      integrator.integrate(in, out, weight);
+      if (!low) continue;
+      const float w = weight[elbow];
+      const glm::quat source = doubtful ? measured.local_rotations[elbow] : math::from_axis_angle(glm::vec3(1, 0, 0), 0.2f + 0.3f * 2.f);
+      worst_to_expected = std::max<double>(worst_to_expected, math::geodesic_angle(out.local_rotations[elbow], math::slerp(source, candidate.local_rotations[elbow], w)));
+      worst_to_measured = std::max<double>(worst_to_measured, math::geodesic_angle(out.local_rotations[elbow], measured.local_rotations[elbow]));
+    }
+    CHECK(worst_to_expected < 1e-3);
+    // the last frame: w = 0.4 of the way to the candidate from a 2.6 rad measurement (1.04
+    // rad), or from the 0.8 rad held when the flag began (2.1 rad from the measurement)
+    if (doubtful) CHECK(worst_to_measured < 1.1);
+    else CHECK(worst_to_measured > 1.8);
+  }
+}

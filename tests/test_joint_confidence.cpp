@@ -14,6 +14,7 @@
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
+#include <functional>
 #include <map>
 #include <new>
 
@@ -866,4 +867,47 @@ TEST_CASE("Re-acquisition: an inferred guess that ends, and a jump that settles,
     CHECK(released < at(1.8) + at(static_cast<double>(cfg.continuity_hold_s) + cfg.continuity_baseline_s));
     for (std::size_t t = released; t < frames.size(); ++t) CHECK(b[t].label[ue] == Label::confident);
   }
+}
+
+TEST_CASE("abrupt: low only for a sudden move, not for a flip, a freeze or shaking", "[confidence][continuity]") {
+  const Skeleton s = layouts::kinect_v2();
+  const int el = s.index_of("ElbowLeft");
+  const auto ue = static_cast<std::size_t>(el);
+  const LimitTable limits = LimitTable::defaults_for(s);
+  const glm::vec3 h = limits.limit(el).reference, axis = limits.limit(el).axis;
+  auto run_with = [&](const std::function<void(std::vector<Frame>&)>& edit) {
+    std::vector<Frame> frames = to_frames(synthetic_motion(s, 90));
+    edit(frames);
+    JointConfidence<> jc(s, limits);
+    return run(jc, frames);
+  };
+  // a sudden 90-degree jump of the bend that stays: abrupt while flagged
+  const auto jump = run_with([&](std::vector<Frame>& f) {
+    for (std::size_t t = 30; t < f.size(); ++t)
+      f[t].pose.local_rotations[ue] = math::normalize_or_identity(f[t].pose.local_rotations[ue] * math::from_axis_angle(h, 90.f * kDeg));
+  });
+  check_flagged(s, jump[30], el, Cue::continuity);
+  CHECK(jump[30].abrupt[ue]);
+  CHECK_FALSE(jump[30].flipped[ue]);
+  for (std::size_t t = 0; t < 30; ++t) CHECK_FALSE(jump[t].abrupt[ue]);
+  // a roll flip: flipped, not abrupt
+  const auto flip = run_with([&](std::vector<Frame>& f) {
+    for (std::size_t t = 30; t < 50; ++t)
+      f[t].pose.local_rotations[ue] = math::normalize_or_identity(f[t].pose.local_rotations[ue] * math::from_axis_angle(axis, 170.f * kDeg));
+  });
+  CHECK(flip[35].flipped[ue]);
+  CHECK_FALSE(flip[35].abrupt[ue]);
+  // a freeze: not abrupt
+  const auto frozen = run_with([&](std::vector<Frame>& f) {
+    for (std::size_t t = 31; t < 60; ++t) f[t].pose.local_rotations[ue] = f[30].pose.local_rotations[ue];
+  });
+  check_flagged(s, frozen[45], el, Cue::continuity);
+  CHECK_FALSE(frozen[45].abrupt[ue]);
+  // shaking: noisy, not abrupt
+  const auto shaking = run_with([&](std::vector<Frame>& f) {
+    for (std::size_t t = 30; t < 60; ++t)
+      f[t].pose.local_rotations[ue] = math::normalize_or_identity(f[t].pose.local_rotations[ue] * math::from_axis_angle(h, (t % 2 ? 25.f : -25.f) * kDeg));
+  });
+  CHECK(shaking[45].noisy[ue]);
+  CHECK_FALSE(shaking[45].abrupt[ue]);
 }

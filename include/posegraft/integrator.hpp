@@ -101,6 +101,11 @@ struct IntegratorInput {
   /// nullptr = every fade starts from the last trusted measurement.
   const std::array<bool, kMaxJoints>* seen_late = nullptr;
   const Pose* onset_rotations = nullptr;
+  /// Optional, per joint: replaced but doubtful that it needs to be (a measurement the body
+  /// can take, flagged only for moving fast): its fade starts from the live measurement,
+  /// not from the last trusted value held still, so a replacement that is not needed
+  /// moves it little. nullptr = none.
+  const std::array<bool, kMaxJoints>* doubtful = nullptr;
 };
 
 template <class Limits = LimitTable, class Body = CapsuleBody>
@@ -121,9 +126,13 @@ class Integrator {
 
  private:
   void compose(const IntegratorInput& in, const Pose* candidate, Pose& out) const noexcept;
-  /// Measured, and believed: the source of a fade is the measurement only then.
+  /// Measured, and believed: the held value follows the measurement only then.
   static bool trusted(const IntegratorInput& in, std::size_t j) noexcept {
     return (*in.measured_valid)[j] && !(*in.replace)[j];
+  }
+  /// The source of a fade is the measurement when it is trusted or only doubtful.
+  static bool from_measurement(const IntegratorInput& in, std::size_t j) noexcept {
+    return trusted(in, j) || ((*in.measured_valid)[j] && in.doubtful && (*in.doubtful)[j]);
   }
   float penetration(const Pose& pose) const noexcept;
 
@@ -174,7 +183,7 @@ void Integrator<Limits, Body>::compose(const IntegratorInput& in, const Pose* ca
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     const float w = weight_[ju];
-    const glm::quat& source = trusted(in, ju) ? measured.local_rotations[ju] : held_[ju];
+    const glm::quat& source = from_measurement(in, ju) ? measured.local_rotations[ju] : held_[ju];
     if (w <= 0.f) {
       out.local_rotations[ju] = source;  // pass-through, bit-identical
       continue;

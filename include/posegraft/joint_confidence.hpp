@@ -117,6 +117,11 @@ struct ConfidenceLabels {
   /// measurement is the true rotation with its roll turned by the flip, so measurement *
   /// unflip[j] undoes the roll, keeps the measured bone direction and the motion since.
   std::array<bool, kMaxJoints> flipped;
+  /// True when the joint is low by continuity only because it moved faster or accelerated
+  /// harder than the thresholds (no flip, freeze or shaking): the measurement is a pose
+  /// the body can take and may well be right (the pipeline fades from it, not from the
+  /// last trusted value).
+  std::array<bool, kMaxJoints> abrupt;
   /// With flipped[j]: the repaired rotation is unflip_left[j] * measurement * unflip[j]:
   /// unflip = conj(the flip's twist about the bone axis) for the flipped joint itself;
   /// unflip_left = the parent's flip twist for a child whose local rotation the tracker
@@ -134,6 +139,7 @@ struct ConfidenceLabels {
     evaluated.fill(true);
     noisy.fill(false);
     flipped.fill(false);
+    abrupt.fill(false);
     unflip.fill(math::identity());
     unflip_left.fill(math::identity());
   }
@@ -419,6 +425,8 @@ class JointConfidence {
   std::array<bool, kMaxJoints> sensor_was_low_{};   ///< the sensor did not vouch for the joint in the previous frame
   std::array<float, kMaxJoints> calm_s_{};          ///< how long (s) the joint has moved consistently (re-acquisition)
   std::array<float, kMaxJoints> speed_{};           ///< this frame's baseline speed (rad/s; 0 when not judged)
+  std::array<bool, kMaxJoints> sudden_{};           ///< this frame's speed / acceleration tests fired
+  std::array<bool, kMaxJoints> abrupt_{};           ///< the continuity run was started by them alone
   std::array<bool, kMaxJoints> have_prev_position_{};
   std::array<glm::vec3, kMaxJoints> prev_position_{};
   std::array<bool, kMaxJoints> ever_moved_{};
@@ -570,6 +578,8 @@ void JointConfidence<Limits>::reset() noexcept {
   flip_at_s_.fill(-1e300);
   frozen_active_.fill(false);
   oscillating_.fill(false);
+  abrupt_.fill(false);
+  sudden_.fill(false);
   continuity_run_s_.fill(0.f);
   resumed_.fill(false);
   sensor_was_low_.fill(false);
@@ -595,6 +605,7 @@ float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now,
   entry = detail_confidence::MotionRing::Joint{};
   entry.rotation = q;
   speed_[ju] = 0.f;
+  sudden_[ju] = false;
   if (!have_prev_[ju] || !judge_time) {  // the first frame, after missing, or a gap: restart the chain
     chain_seq_[ju] = ring_.next_seq;
     // a roll flip cannot be followed across a gap or a clock glitch: judged afresh after it
@@ -646,6 +657,7 @@ float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now,
         // a high speed counts when it was reached suddenly (a jump), not when a fast
         // swing got there smoothly (dance, kicks)
         if (accel >= c.speed_accel_min_rad_s2 * scale) cont = std::max(cont, speed / (c.speed_max_rad_s * scale));
+        sudden_[ju] = cont >= 1.f;  // before the tests of motion patterns below
         const float vmin = c.jitter_speed_min_rad_s * scale;
         const bool reversal = speed > vmin && glm::length(w0) > vmin && glm::dot(w, w0) < 0.f;
         entry.reversals = reversal ? b->reversals + 1 : 0;
@@ -765,6 +777,7 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     out.evaluated[ju] = evaluated_[ju];
     out.noisy[ju] = false;
     out.flipped[ju] = false;
+    out.abrupt[ju] = false;
     out.unflip[ju] = math::identity();
     out.unflip_left[ju] = math::identity();
     const int p = skeleton_.parent(j);
@@ -778,6 +791,7 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
       flip_rad_[ju] = 0.f;
       frozen_active_[ju] = false;
       oscillating_[ju] = false;
+      abrupt_[ju] = false;
       continuity_run_s_[ju] = 0.f;
       still_s_[ju] = 0.f;
       sensor_was_low_[ju] = false;
@@ -868,6 +882,10 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     // the first flagged frame counts with at least a nominal step, so a run always ends
     run = cont_fire ? run + std::max(static_cast<float>(frame_dt), run > 0.f ? 0.f : kTimeSlack) : 0.f;
     if (!cont_fire || latch_step_rad_[ju] > 0.f) oscillating_[ju] = false;  // a flip leaves the motion: not noise around it
+    // abrupt: low only because the speed / acceleration tests fired (no flip, freeze or
+    // shaking), a move faster than expected whose measurement may well be right
+    if (cont >= 1.f) abrupt_[ju] = sudden_[ju] && !oscillating_[ju] && latch_step_rad_[ju] <= 0.f && !frozen_active_[ju];
+    if (!cont_fire) abrupt_[ju] = false;
     if (sensor_low_[ju]) {
       out.label[ju] = Label::low;
       out.decided_by[ju] = Cue::sensor;
@@ -875,6 +893,7 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
       out.label[ju] = Label::low;
       out.decided_by[ju] = Cue::continuity;
       out.noisy[ju] = oscillating_[ju];
+      out.abrupt[ju] = abrupt_[ju];
     } else if (range_active_[ju]) {
       out.label[ju] = Label::low;
       out.decided_by[ju] = Cue::range_of_motion;

@@ -314,6 +314,7 @@ class Pipeline {
   std::array<bool, kMaxJoints> smoothed_own_{};  // own_ and the estimate is the low-passed measurement
   std::array<bool, kMaxJoints> seen_late_{};     // noisy: a fade into its replacement starts from smoothed_
   std::array<bool, kMaxJoints> trust_measured_{};  // low by hierarchy under a flipped joint: kept as measured
+  std::array<bool, kMaxJoints> doubtful_{};        // low only for moving abruptly: fades from the measurement
   // PipelineConfig::undo_leg_swap: the legs (setup) and the exchanged pose with its FK.
   LegPair legs_;
   Pose exchanged_;
@@ -520,6 +521,7 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   // 1. Confidence of every joint.
   out_.labels.noisy.fill(false);  // a user Confidence type that does not set them: never noisy or flipped
   out_.labels.flipped.fill(false);
+  out_.labels.abrupt.fill(false);
   confidence_.evaluate(clean_, out_.labels);
 
   // Estimates from the joints' own measurements, written into Eq. 1's input: noisy joints
@@ -620,6 +622,20 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
     seen_late_[static_cast<std::size_t>(j)] = out_.labels.noisy[static_cast<std::size_t>(j)] && smoothed_valid_[static_cast<std::size_t>(j)];
   in.seen_late = &seen_late_;
   in.onset_rotations = &smoothed_;
+  // HARM GUARD: a joint low only for moving abruptly, whose measurement the body can take
+  // (in range, not inside the body), may well be right: its fade starts from the live
+  // measurement, so the replacement moves it little before re-acquisition ends the flag;
+  // the same for its children that are low only under it.
+  for (int j = 0; j < joint_count_; ++j) {
+    const auto ju = static_cast<std::size_t>(j);
+    const int p = database_->skeleton().parent(j);
+    const bool plausible = out_.labels.range_of_motion[ju] <= config_.confidence.range_enter_rad &&
+                           out_.labels.interference[ju] <= config_.confidence.interference_enter_m;
+    doubtful_[ju] = valid_[ju] && !own_[ju] &&
+                    ((out_.labels.abrupt[ju] && plausible) ||
+                     (p >= 0 && out_.labels.decided_by[ju] == Cue::hierarchy && doubtful_[static_cast<std::size_t>(p)]));
+  }
+  in.doubtful = &doubtful_;
   out_.candidate_used = integrator_.integrate(in, out_.pose, out_.replacement_weight);
   for (int j = 0; j < joint_count_; ++j) out_.replaced[static_cast<std::size_t>(j)] = out_.replacement_weight[static_cast<std::size_t>(j)] > 0.f;
   out_.match_count = result_.match_count;
