@@ -740,6 +740,7 @@ struct Robustness {
   std::array<std::vector<double>, kTypes> release_type_s;
   long long release_censored = 0;               // events whose flags outlasted the next fault or the clip
   int clips_with_faults = 0, clips_worse = 0;   // faulty-frame error above the raw input's
+  std::vector<std::string> worse_clips;
   double worst_ratio = 0;
   std::string worst_clip;
 };
@@ -1022,6 +1023,7 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
         if (raw > 0) {
           ++r.robust.clips_with_faults;
           r.robust.clips_worse += ours > raw;
+          if (ours > raw) r.robust.worse_clips.push_back(clip->name);
           if (ours / raw > r.robust.worst_ratio) {
             r.robust.worst_ratio = ours / raw;
             r.robust.worst_clip = clip->name;
@@ -1349,7 +1351,9 @@ void write_robustness(const Options& o, const Results& r, Numbers& N, std::ostri
      << N.count("robust.release_censored", rb.release_censored) << " censored) |\n";
   md << "| clips worse than their input on faulty frames | " << N.count("robust.clips_worse", rb.clips_worse) << " of "
      << N.count("robust.clips_with_faults", rb.clips_with_faults) << " (worst " << N("robust.worst_ratio", rb.worst_ratio, 2) << " x raw, "
-     << (rb.worst_clip.empty() ? "-" : rb.worst_clip) << ") |\n";
+     << (rb.worst_clip.empty() ? "-" : rb.worst_clip) << ")";
+  for (std::size_t i = 0; i < rb.worse_clips.size(); ++i) md << (i ? ", " : ": ") << rb.worse_clips[i];
+  md << " |\n";
   md << "| detection precision / recall % | " << N("robust.precision_pct", share(d.tp, d.tp + d.fp), 1) << " / "
      << N("robust.recall_pct", share(d.tp, d.tp + d.fn), 1) << " |\n\n";
   md << "| fault type | events | release median s | 95th percentile s | max s |\n|---|---:|---:|---:|---:|\n";
