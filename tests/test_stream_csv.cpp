@@ -311,3 +311,35 @@ TEST_CASE("Stream CSV reader never crashes: truncations and random byte damage",
     }
   }
 }
+
+TEST_CASE("Stream CSV memory is bounded by the file's size", "[stream_csv][reliability]") {
+  // A one-joint skeleton: a frame is one short row in the file but a whole Frame in memory.
+  // The reader holds at most kStreamCsvMemoryFactor x the file + 64 MiB of frames: the
+  // largest file at the bound reads, one frame more is refused with its line.
+  JointDesc root;
+  root.name = "root";
+  root.parent = -1;
+  const Skeleton one({root}, "one");
+  const auto text_of = [](std::size_t frames) {
+    std::string t = "frame,time_s,joint,state,qw,qx,qy,qz\n";
+    for (std::size_t f = 0; f < frames; ++f) t += std::to_string(f) + "," + std::to_string(f) + ",root,tracked,1,0,0,0\n";
+    return t;
+  };
+  // frames that fit: the budget for a text of that many rows (rows grow by a byte or so
+  // with the frame number; search the largest count that fits)
+  std::size_t lo = 1000, hi = 200000;
+  while (hi - lo > 1) {
+    const std::size_t mid = (lo + hi) / 2;
+    const std::size_t size = text_of(mid).size();
+    const unsigned long long budget = (io::kStreamCsvMemoryFactor * size + io::kStreamCsvMemoryAllowanceBytes) / sizeof(Frame);
+    (mid <= budget ? lo : hi) = mid;
+  }
+  REQUIRE(lo < 199000);  // the bound lies inside the searched range
+  CHECK(io::parse_stream_csv(text_of(lo), "fits.csv", one).size() == lo);
+  try {
+    io::parse_stream_csv(text_of(lo + 200), "beyond.csv", one);
+    FAIL("a file beyond the memory bound was read");
+  } catch (const Error& e) {
+    CHECK_THAT(e.what(), Catch::Contains("beyond.csv") && Catch::Contains("64 MiB"));
+  }
+}

@@ -140,8 +140,18 @@ inline void append_shortest(std::string& out, double v) {
 
 }  // namespace detail
 
+/// Memory bound of the reader: the frames read from a text of S bytes take at most
+/// kStreamCsvMemoryFactor x S + kStreamCsvMemoryAllowanceBytes (a Frame is a few KB
+/// whatever the joint count, while a small skeleton's frame takes a few rows in the file);
+/// a file with more frames than that is refused at the line of the first frame beyond.
+/// The same bound as the BVH reader's (docs/formats.md).
+inline constexpr unsigned long long kStreamCsvMemoryFactor = 16;
+inline constexpr unsigned long long kStreamCsvMemoryAllowanceBytes = 64ULL << 20;
+
 inline std::vector<Frame> parse_stream_csv(std::string_view text, const std::string& name, const Skeleton& skeleton) {
   using namespace detail;
+  const unsigned long long frame_budget =
+      (kStreamCsvMemoryFactor * static_cast<unsigned long long>(text.size()) + kStreamCsvMemoryAllowanceBytes) / sizeof(Frame);
   const int joint_count = skeleton.joint_count();
   if (joint_count == 0) throw Error(name, 0, "stream CSV: the skeleton has no joints");
   LineReader lines(text);
@@ -251,6 +261,11 @@ inline std::vector<Frame> parse_stream_csv(std::string_view text, const std::str
           fail(c_time, "time " + std::string(quote(field(c_time))) + " of frame " + std::to_string(f) +
                            " does not increase (previous frame at " + std::to_string(frames.back().time_s) + " s)");
       }
+      if (frames.size() + 1 > frame_budget)
+        fail(c_frame, "frame " + std::to_string(f) + " is frame " + std::to_string(frames.size() + 1) + " of a " +
+                          std::to_string(text.size()) + "-byte file: more than " + std::to_string(frame_budget) +
+                          " frames (" + std::to_string(sizeof(Frame)) + " bytes each) would take more than " +
+                          std::to_string(kStreamCsvMemoryFactor) + " x the file's size + 64 MiB");
       in_frame = true;
       frame_number = f;
       current = Frame(joint_count);
