@@ -63,7 +63,7 @@ const char* const kUsage =
     "         [--gap S] [--lead-in S] [--jitter-deg D] [--hyperextension-deg MIN,MAX] [--twist-flip-deg MIN,MAX]\n"
     "         [--corrupt-threshold-deg D] [--drop-frames P] [--rom-threshold-deg D] [--penetration-threshold-m M]\n"
     "         [--holt SMOOTHING,CORRECTION,PREDICTION,JITTER_M,MAX_DEVIATION_M] [--one-euro MINCUTOFF,BETA,DCUTOFF]\n"
-    "         [--search-work-limit N] [--rate HZ] [--trace CLIP] [--quiet]\n"
+    "         [--search-work-limit N] [--rate HZ] [--oracle-labels] [--trace CLIP] [--quiet]\n"
     "fault types: dropout inferred_wrong fold_into_body hyperextension left_right_swap jitter_burst twist_flip frozen\n";
 
 struct UsageError {
@@ -81,6 +81,7 @@ struct Options {
   std::string trace_clip;  // per-frame trace of posegraft on this clip (DIR/trace_CLIP.tsv)
   long long search_work_limit = PipelineConfig{}.search_work_limit;  // of every posegraft variant (0 = exact)
   double rate_hz = 30.0;        // input and database resampled to this rate
+  bool oracle_labels = false;   // every corrupted joint marked missing: the replacement judged alone
   double far_s = 0.5;           // robustness: a frame this far from every fault is "far"
   double max_clip_s = 0.0;      // 0 = whole clips
   int max_clips_per_subject = 0;  // 0 = all
@@ -159,6 +160,7 @@ Options parse_options(int argc, char** argv) {
       o.search_work_limit = static_cast<long long>(v);
     }
     else if (a == "--trace") o.trace_clip = value();
+    else if (a == "--oracle-labels") o.oracle_labels = true;
     else if (a == "--rate") {
       o.rate_hz = parse_number(a, value());
       if (!(o.rate_hz >= 1.0 && o.rate_hz <= 1000.0)) throw UsageError{"--rate: expected a frame rate in 1..1000 Hz"};
@@ -856,7 +858,13 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
         const auto keep = static_cast<std::size_t>(std::floor(o.max_clip_s / truth.frame_time_s)) + 1;
         if (truth.frames.size() > keep) truth.frames.resize(keep);
       }
-      const eval::FaultedSequence input = eval::inject_faults(truth, o.faults, clip_seed(o.seed, clip->name));
+      eval::FaultedSequence input = eval::inject_faults(truth, o.faults, clip_seed(o.seed, clip->name));
+      // --oracle-labels: perfect detection, as a sensor that marks every joint it got wrong
+      // missing would give (the held-out evaluation's STATES with the injector's truth)
+      if (o.oracle_labels)
+        for (std::size_t t = 0; t < input.frames.size(); ++t)
+          for (int j = 0; j < s.joint_count(); ++j)
+            if (input.corrupted[t][static_cast<std::size_t>(j)]) input.frames[t].state[static_cast<std::size_t>(j)] = JointState::missing;
       const ClipTruth ct = make_truth(cx, truth, input);
       const std::size_t T = input.frames.size();
       ClipRecord rec;
@@ -1399,6 +1407,9 @@ Report write_report(const Options& o, const Context& cx, const Results& r, const
   md << "Thresholds: range-of-motion violation > " << Numbers::fmt(o.rom_threshold_rad * kRadToDeg, 1)
      << " deg (LimitTable::violation_rad, defaults_for), self-penetration > " << Numbers::fmt(o.penetration_threshold_m * 100, 1)
      << " cm (CapsuleBody::evaluate, deepest pair).\n\n";
+  if (o.oracle_labels)
+    md << "Oracle labels (`--oracle-labels`): every corrupted joint-frame is marked missing in the input, as perfect detection "
+          "would; the figures judge the replacement alone.\n\n";
   md << "Eq. 1 search of every posegraft variant: "
      << (o.search_work_limit > 0 ? "work limit " + std::to_string(o.search_work_limit) + " per frame (PipelineConfig::search_work_limit)"
                                  : std::string("exact (--search-work-limit 0)"))
