@@ -63,7 +63,7 @@ const char* const kUsage =
     "         [--gap S] [--lead-in S] [--jitter-deg D] [--hyperextension-deg MIN,MAX] [--twist-flip-deg MIN,MAX]\n"
     "         [--corrupt-threshold-deg D] [--drop-frames P] [--rom-threshold-deg D] [--penetration-threshold-m M]\n"
     "         [--holt SMOOTHING,CORRECTION,PREDICTION,JITTER_M,MAX_DEVIATION_M] [--one-euro MINCUTOFF,BETA,DCUTOFF]\n"
-    "         [--search-work-limit N] [--rate HZ] [--oracle-labels] [--trace CLIP] [--quiet]\n"
+    "         [--search-work-limit N] [--rate HZ] [--oracle-labels] [--trace CLIP] [--quiet] [--help] [--version]\n"
     "fault types: dropout inferred_wrong fold_into_body hyperextension left_right_swap jitter_burst twist_flip frozen\n";
 
 struct UsageError {
@@ -216,6 +216,7 @@ Options parse_options(int argc, char** argv) {
       if (!(o.one_euro.min_cutoff_hz > 0.f) || !(o.one_euro.d_cutoff_hz > 0.f) || o.one_euro.beta < 0.f)
         throw UsageError{"--one-euro: cutoffs must be > 0 and beta >= 0"};
     } else if (a == "--help" || a == "-h") throw UsageError{"help"};
+    else if (a == "--version") throw UsageError{"version"};
     else throw UsageError{"unknown option '" + a + "'"};
   }
   if (o.data.empty()) o.data = exists_dir("../shared/data/mocap/cmu") ? "../shared/data/mocap/cmu" : "examples/data/cmu";
@@ -1836,6 +1837,10 @@ int main(int argc, char** argv) {
   } catch (const UsageError& e) {
     if (e.message == "help") {
       std::fputs(kUsage, stdout);
+      return 0;
+    }
+    if (e.message == "version") {
+      std::printf("posegraft-eval %s\n", POSEGRAFT_VERSION);
       return 0;
     }
     std::fprintf(stderr, "posegraft-eval: %s\n%s", e.message.c_str(), kUsage);

@@ -34,7 +34,7 @@ const char* const kUsage =
     "                        [--history-frames N] [--history-top-k K] [--history-separation FRAMES]\n"
     "                        [--noisy-history-weight W] [--no-undo-leg-swap] [--no-knee-bend-test]\n"
     "                        [--no-elbow-bend-test]\n"
-    "                        [--no-mirror] [--html PLAYER.html] [--quiet]\n";
+    "                        [--no-mirror] [--html PLAYER.html] [--quiet] [--help] [--version]\n";
 
 struct Options {
   std::string database, input, states, output, labels, limits, html;
@@ -89,6 +89,8 @@ Options parse_options(int argc, char** argv) {
     auto top_k_value = [&]() {
       return static_cast<int>(parse_integer(a, value(), 1, kMaxTopK, "an integer in 1.." + std::to_string(kMaxTopK)));
     };
+    if (a == "--help" || a == "-h") throw UsageError{"help"};
+    if (a == "--version") throw UsageError{"version"};
     if (a == "--database") o.database = value();
     else if (a == "--input") o.input = value();
     else if (a == "--states") o.states = value();
@@ -412,6 +414,14 @@ int main(int argc, char** argv) {
     options = parse_options(argc, argv);
     check_outputs(options);
   } catch (const UsageError& e) {
+    if (e.message == "help") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    }
+    if (e.message == "version") {
+      std::printf("posegraft-repair %s\n", POSEGRAFT_VERSION);
+      return 0;
+    }
     std::fprintf(stderr, "posegraft-repair: %s\n%s", e.message.c_str(), kUsage);
     return 2;
   }

@@ -99,6 +99,16 @@ add_test(NAME consumer_find_package
     -DCMAKE_CXX_COMPILER=${CMAKE_CXX_COMPILER}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
 
+# --- the user-facing tools installed next to the headers ----------------------------
+if(TARGET posegraft-repair AND TARGET posegraft-eval AND POSEGRAFT_INSTALL)
+  add_test(NAME tools_installed
+    COMMAND ${CMAKE_COMMAND}
+      -DBUILD_DIR=${PROJECT_BINARY_DIR}
+      -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/tools_install
+      -DVERSION=${PROJECT_VERSION}
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_tools_install.cmake)
+endif()
+
 # --- the HTML player in a real browser (skipped without Chromium) ---------------------
 add_subdirectory(browser)
 

@@ -1,0 +1,28 @@
+# Installs the build tree (headers and the user-facing tools) into a scratch prefix and
+# runs the installed posegraft-repair and posegraft-eval: --help prints the usage and
+# exits 0, --version prints the project's version.
+# Inputs: BUILD_DIR (the build tree), WORK_DIR (scratch), VERSION (the project's version).
+file(REMOVE_RECURSE ${WORK_DIR})
+set(prefix ${WORK_DIR}/prefix)
+execute_process(COMMAND ${CMAKE_COMMAND} --install ${BUILD_DIR} --prefix ${prefix} RESULT_VARIABLE rc OUTPUT_QUIET ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "cmake --install failed (${rc}):\n${err}")
+endif()
+if(NOT EXISTS ${prefix}/include/posegraft/posegraft.hpp)
+  message(FATAL_ERROR "the headers were not installed")
+endif()
+foreach(tool posegraft-repair posegraft-eval)
+  set(exe ${prefix}/bin/${tool})
+  if(NOT EXISTS ${exe})
+    message(FATAL_ERROR "${tool} was not installed into ${prefix}/bin")
+  endif()
+  execute_process(COMMAND ${exe} --help RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+  if(NOT rc EQUAL 0 OR NOT out MATCHES "^usage: ${tool}")
+    message(FATAL_ERROR "${tool} --help: exit ${rc}, stdout '${out}', stderr '${err}'")
+  endif()
+  execute_process(COMMAND ${exe} --version RESULT_VARIABLE rc OUTPUT_VARIABLE out)
+  if(NOT rc EQUAL 0 OR NOT out STREQUAL "${tool} ${VERSION}\n")
+    message(FATAL_ERROR "${tool} --version: exit ${rc}, '${out}'")
+  endif()
+endforeach()
+message(STATUS "tools installed with the headers; --help and --version answer")
