@@ -257,7 +257,13 @@ int run(const Options& o) {
     for (const Frame& f : sensor.frames) input.motion.frames.push_back(f.pose);
     input.layout = io::default_bvh_layout(sensor.skeleton);
   } else {
-    input = io::read_bvh(o.input);
+    try {
+      input = io::read_bvh(o.input);
+    } catch (const Error& e) {
+      // a Kinect v2 recording given without its format: say which option reads it
+      if (std::filesystem::path(o.input).extension() != ".csv") throw;
+      throw Error("", 0, std::string(e.what()) + " (a .csv input: for a Kinect v2 recording pass --input-format kinect2-csv)");
+    }
   }
   const Motion& motion = input.motion;
   const Skeleton& skeleton = motion.skeleton;

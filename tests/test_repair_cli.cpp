@@ -451,6 +451,20 @@ TEST_CASE("posegraft-repair uses the sensor states and completes missing joints"
   CHECK(mean_error_mm(in.motion.skeleton, rep.motion, in.motion, 210 + 2 * back, in.motion.frame_count()) < 0.5);
 }
 
+TEST_CASE("posegraft-repair: a Kinect v2 CSV given without its format gets the option that reads it", "[cli]") {
+  Workspace w;
+  const fs::path csv = w.dir / "recording.csv", out = w.dir / "out.bvh";
+  fs::copy_file(fs::path(POSEGRAFT_SAMPLE_DATA_DIR) / "kinect" / "KinectReader_joints.csv", csv);
+  const Run r = w.run("--database \"" + w.db.string() + "\" --input \"" + csv.string() + "\" --output \"" + out.string() + "\"");
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.err, Catch::Contains("recording.csv:1:") && Catch::Contains("--input-format kinect2-csv"));
+  CHECK(line_count(r.err) == 1);
+  CHECK_FALSE(fs::exists(out));
+  const Run ok = w.run("--database \"" + w.db.string() + "\" --input \"" + csv.string() + "\" --input-format kinect2-csv --output \"" +
+                       out.string() + "\"");
+  CHECK(ok.exit_code == 0);
+}
+
 TEST_CASE("posegraft-repair accepts a 30 fps input with a 120 fps database", "[cli]") {
   Workspace w;
   io::BvhFile in = io::read_bvh(w.input.string());
