@@ -13,6 +13,7 @@
 #include "support/kinect_input.hpp"
 #include "support/run_record.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -34,7 +35,7 @@ const char* const kUsage =
     "                        [--history-frames N] [--history-top-k K] [--history-separation FRAMES]\n"
     "                        [--noisy-history-weight W] [--no-undo-leg-swap] [--no-knee-bend-test]\n"
     "                        [--no-elbow-bend-test]\n"
-    "                        [--no-mirror] [--html PLAYER.html] [--quiet] [--help] [--version]\n";
+    "                        [--no-mirror] [--floor] [--html PLAYER.html] [--quiet] [--help] [--version]\n";
 
 struct Options {
   std::string database, input, states, output, labels, limits, html;
@@ -57,6 +58,7 @@ struct Options {
   bool knee_bend_test = PipelineConfig{}.knee_bend_test;
   bool elbow_bend_test = PipelineConfig{}.elbow_bend_test;
   bool quiet = false;
+  bool floor = false;
 };
 
 struct UsageError {
@@ -125,6 +127,7 @@ Options parse_options(int argc, char** argv) {
     }
     else if (a == "--no-mirror") o.mirror = false;
     else if (a == "--no-undo-leg-swap") o.undo_leg_swap = false;
+    else if (a == "--floor") o.floor = true;
     else if (a == "--no-knee-bend-test") o.knee_bend_test = false;
     else if (a == "--no-elbow-bend-test") o.elbow_bend_test = false;
     else if (a == "--quiet") o.quiet = true;
@@ -369,6 +372,27 @@ int run(const Options& o) {
   }
 
   // --- outputs: formatted in memory first, then written as one set ------------------
+  // --floor: the whole output moved up or down so that the feet stand on y = 0 (a camera-space
+  // recording has its floor wherever the sensor stood): the lowest joint of each frame, its
+  // 5th percentile over the frames (a jump or a glitch does not lift the floor).
+  double floor_shift_m = 0.0;
+  if (o.floor && !repaired.frames.empty()) {
+    std::vector<double> lowest;
+    lowest.reserve(repaired.frames.size());
+    GlobalPose g;
+    for (const Pose& p : repaired.frames) {
+      forward_kinematics(skeleton, p, g);
+      double y = g.positions_m[0].y;
+      for (int j = 0; j < skeleton.joint_count(); ++j)
+        y = std::min({y, static_cast<double>(g.positions_m[static_cast<std::size_t>(j)].y),
+                      static_cast<double>(g.end_positions_m[static_cast<std::size_t>(j)].y)});
+      lowest.push_back(y);
+    }
+    const std::size_t k = lowest.size() / 20;
+    std::nth_element(lowest.begin(), lowest.begin() + static_cast<std::ptrdiff_t>(k), lowest.end());
+    floor_shift_m = -lowest[k];
+    for (Pose& p : repaired.frames) p.root_translation_m.y += static_cast<float>(floor_shift_m);
+  }
   const std::string bvh_text = io::format_bvh(repaired, input.layout);
   std::string html_text;
   if (!o.html.empty()) {
@@ -405,6 +429,7 @@ int run(const Options& o) {
     if (o.search_work_limit > 0) std::printf("; searches cut by the work limit %lld", searches_cut);
     if (o.history_frames > 0) std::printf("; frames replaced from the stream's own history %lld", from_history);
     if (passed > 0) std::printf("; leading conversion frames (T-pose and blend) passed through unrepaired %zu", passed);
+    if (o.floor) std::printf("; --floor moved the output up by %.3f m", floor_shift_m);
     std::printf("\n");
     if (kinect) print_plausibility(skeleton, sensor.frames, motion, repaired, pipeline.confidence());
   }

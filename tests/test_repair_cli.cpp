@@ -465,6 +465,46 @@ TEST_CASE("posegraft-repair: a Kinect v2 CSV given without its format gets the o
   CHECK(ok.exit_code == 0);
 }
 
+TEST_CASE("posegraft-repair --floor stands a camera-space recording on y = 0", "[cli]") {
+  // A Kinect v2 recording keeps camera space: the feet below y = 0 by the sensor's height.
+  Workspace w;
+  const fs::path csv = fs::path(POSEGRAFT_SAMPLE_DATA_DIR) / "kinect" / "KinectReader_joints.csv";
+  const fs::path plain = w.dir / "plain.bvh", floored = w.dir / "floored.bvh";
+  const std::string args = "--database \"" + w.db.string() + "\" --input \"" + csv.string() + "\" --input-format kinect2-csv";
+  REQUIRE(w.run(args + " --output \"" + plain.string() + "\"").exit_code == 0);
+  const Run r = w.run(args + " --floor --output \"" + floored.string() + "\"");
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.out, Catch::Contains("--floor moved the output up by"));
+  // the 5th percentile of each frame's lowest joint
+  const auto floor_of = [](const Motion& m) {
+    std::vector<double> lowest;
+    GlobalPose g;
+    for (const Pose& p : m.frames) {
+      forward_kinematics(m.skeleton, p, g);
+      double y = 1e9;
+      for (int j = 0; j < m.skeleton.joint_count(); ++j)
+        y = std::min({y, static_cast<double>(g.positions_m[static_cast<std::size_t>(j)].y),
+                      static_cast<double>(g.end_positions_m[static_cast<std::size_t>(j)].y)});
+      lowest.push_back(y);
+    }
+    std::sort(lowest.begin(), lowest.end());
+    return lowest[lowest.size() / 20];
+  };
+  const Motion a = io::read_bvh(plain.string()).motion, b = io::read_bvh(floored.string()).motion;
+  INFO("floor without --floor " << floor_of(a) << " m, with " << floor_of(b) << " m");
+  CHECK(floor_of(a) < -0.5);
+  CHECK(std::abs(floor_of(b)) < 0.002);
+  // only the height moved: every rotation and the horizontal root path as without
+  REQUIRE(a.frame_count() == b.frame_count());
+  for (int f = 0; f < a.frame_count(); ++f) {
+    const Pose &pa = a.frames[static_cast<std::size_t>(f)], &pb = b.frames[static_cast<std::size_t>(f)];
+    CHECK(std::abs(pa.root_translation_m.x - pb.root_translation_m.x) < 1e-5f);
+    CHECK(std::abs(pa.root_translation_m.z - pb.root_translation_m.z) < 1e-5f);
+    for (int j = 0; j < a.skeleton.joint_count(); ++j)
+      CHECK(math::geodesic_angle(pa.local_rotations[static_cast<std::size_t>(j)], pb.local_rotations[static_cast<std::size_t>(j)]) < 1e-4f);
+  }
+}
+
 TEST_CASE("posegraft-repair accepts a 30 fps input with a 120 fps database", "[cli]") {
   Workspace w;
   io::BvhFile in = io::read_bvh(w.input.string());
