@@ -1,10 +1,18 @@
 // posegraft/pipeline.hpp -- the whole method per frame: label, search, compose, integrate.
 //
-//   Pipeline<> pipeline(database, LimitTable::defaults_for(database.skeleton()));
-//   for (each sensor frame) {
-//     const PipelineOutput& out = pipeline.process(frame);   // no allocation, no throw
+//   PipelineModel<> model(database, LimitTable::defaults_for(database.skeleton()));  // setup, once
+//   std::vector<Pipeline<>> people;                          // one Pipeline per tracked person
+//   for (int i = 0; i < 6; ++i) people.emplace_back(model);  // all share the model's search index
+//   for (each sensor frame of person i) {
+//     const PipelineOutput& out = people[i].process(frame);  // no allocation, no throw
 //     apply(out.pose);                                       // local rotations + root translation
 //   }
+//
+// PipelineModel holds what every tracked person shares and nobody changes -- the
+// database (borrowed), the limits, the body model, the checked configuration and ONE
+// search index -- so that N people cost one index, not N. A Pipeline holds only one
+// person's per-frame state. Pipeline(database, limits, config) still works: it builds a
+// model of its own.
 //
 // process(frame):
 //   1. JointConfidence labels every joint confident / low / missing (the four cues
@@ -26,7 +34,8 @@
 //      every confident joint exactly as measured (integrator.hpp).
 //
 // Components: the stage types come from a Components struct, so any of them can be
-// replaced by a user type with the same interface:
+// replaced by a user type with the same interface (a Solver also names its search
+// policy, `SearchType`, and is constructed from the database and a shared index):
 //
 //   struct MyComponents : posegraft::DefaultComponents {
 //     using Solver = posegraft::ReplacementSolver<posegraft::BruteForceSearch>;
@@ -36,10 +45,15 @@
 // Bad input is never an error here: a frame with the wrong joint count, NaN or zero
 // quaternions or a broken time step yields labels (missing / low) and a valid pose.
 //
-// Thread safety: a Pipeline serves one stream (it keeps the previous output, filter
-// and warm-start state). Several pipelines may share one const PoseDatabase (and one
-// search index) from different threads. process() and reset() must not run
-// concurrently on the same object.
+// Thread safety: a PipelineModel is immutable after construction; any number of
+// threads may read it and build or run pipelines from it at once. Copies of a model
+// share its state, and every Pipeline keeps that state alive (a shared_ptr), so a model
+// object may go out of scope before its pipelines; the Database must outlive them all.
+// A Pipeline serves one stream (it keeps the previous output, filter and warm-start
+// state): process() and reset() must not run concurrently on the same object, while
+// different pipelines run freely in different threads. Pipelines are movable (e.g.
+// into a std::vector), not copyable; a moved-from pipeline may only be destroyed or
+// assigned to.
 #pragma once
 
 #include "posegraft/body_model.hpp"
@@ -58,6 +72,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <memory>
 
 namespace posegraft {
 
@@ -207,6 +222,52 @@ struct PipelineOutput {
   bool from_history = false;
 };
 
+
+/// What every tracked person shares: the database (borrowed), the limits and body model
+/// (held by the stage-1 object each pipeline starts from), the configuration with its
+/// setup-derived parts applied (knee_bend_test, elbow_bend_test, ranges clamped) and one
+/// search index. Immutable; copies share one state. See the thread-safety note above.
+template <class Components = DefaultComponents>
+class PipelineModel {
+ public:
+  using Limits = typename Components::Limits;
+  using Database = typename Components::Database;
+  using Confidence = typename Components::Confidence;
+  using Solver = typename Components::Solver;
+  using Search = typename Solver::SearchType;
+
+  /// Setup: checks the limits against the database's skeleton, applies the config's
+  /// setup-derived parts and builds the search index once. `database` must outlive the
+  /// model and every pipeline built from it. Throws posegraft::Error when the limits do
+  /// not fit the skeleton.
+  PipelineModel(const Database& database, Limits limits, PipelineConfig config = {});
+
+  const Database& database() const noexcept { return *state_->database; }
+  const Skeleton& skeleton() const noexcept { return state_->database->skeleton(); }
+  /// The configuration every pipeline of this model runs (bend tests applied, clamped).
+  const PipelineConfig& config() const noexcept { return state_->config; }
+  /// Stage 1 as set up and never run: each pipeline starts from a copy of it.
+  const Confidence& confidence() const noexcept { return state_->confidence; }
+  const Limits& limits() const noexcept { return state_->confidence.limits(); }
+  const CapsuleBody& body() const noexcept { return state_->confidence.body(); }
+  /// The one search index the pipelines' solvers share.
+  const std::shared_ptr<const Search>& search() const noexcept { return state_->search; }
+
+ private:
+  struct State {
+    const Database* database;
+    PipelineConfig config;
+    Confidence confidence;
+    std::shared_ptr<const Search> search;
+  };
+  /// config with PipelineConfig::knee_bend_test and elbow_bend_test applied to its
+  /// ConfidenceConfig (setup).
+  static PipelineConfig with_knee_bend_test(const Skeleton& skeleton, PipelineConfig config);
+  static PipelineConfig clamped(PipelineConfig config) noexcept;
+
+  std::shared_ptr<const State> state_;
+};
+
 template <class Components = DefaultComponents>
 class Pipeline {
  public:
@@ -215,12 +276,19 @@ class Pipeline {
   using Confidence = typename Components::Confidence;
   using Solver = typename Components::Solver;
   using IntegratorType = typename Components::Integrator;
+  using Model = PipelineModel<Components>;
 
-  /// Setup: the pipeline's skeleton is the database's. `database` must outlive the
-  /// pipeline. Throws posegraft::Error when the limits do not fit the skeleton.
+  /// Setup: one more tracked person over `model` (allocates this stream's state; the
+  /// search index, limits and body model are the model's, shared).
+  explicit Pipeline(const Model& model);
+  /// Setup: a pipeline with a model of its own (Pipeline(Model(database, limits, config))).
+  /// The pipeline's skeleton is the database's. `database` must outlive the pipeline.
+  /// Throws posegraft::Error when the limits do not fit the skeleton.
   Pipeline(const Database& database, Limits limits, PipelineConfig config = {});
 
-  Pipeline(const Pipeline&) = delete;             // the Integrator points into this object
+  Pipeline(Pipeline&&) = default;  // nothing points into the object: see candidate_ptr_
+  Pipeline& operator=(Pipeline&&) = default;
+  Pipeline(const Pipeline&) = delete;  // per-stream state: build another from the model
   Pipeline& operator=(const Pipeline&) = delete;
 
   /// One frame. Never allocates, throws or does I/O. The reference stays valid until
@@ -231,7 +299,8 @@ class Pipeline {
   void reset() noexcept;
 
   const Skeleton& skeleton() const noexcept { return database_->skeleton(); }
-  const PipelineConfig& config() const noexcept { return config_; }
+  const PipelineConfig& config() const noexcept { return model_.config(); }
+  const Model& model() const noexcept { return model_; }
   const Confidence& confidence() const noexcept { return confidence_; }
   const Database& database() const noexcept { return *database_; }
   const Solver& solver() const noexcept { return solver_; }
@@ -240,9 +309,6 @@ class Pipeline {
   void set_search_stats(SearchStats* stats) noexcept { solver_.set_stats(stats); }
 
  private:
-  // config with PipelineConfig::knee_bend_test and elbow_bend_test applied to its
-  // ConfidenceConfig (setup).
-  static PipelineConfig with_knee_bend_test(const Skeleton& skeleton, PipelineConfig config);
   void compose_match(int sample, const Pose& facing, Pose& out) const noexcept;
   /// A replaced root: the heading-free `tilt` under the heading of `facing` (the avatar
   /// keeps facing where it faced).
@@ -261,7 +327,7 @@ class Pipeline {
   /// The blend weights of ascending costs: exp(-(cost_i - cost_0) / (blend_softness
   /// cost_0 + 1e-3)), for the database's matches and the history's frames alike.
   std::array<float, kMaxTopK> blend_weights(const float* costs, int count) const noexcept {
-    const float scale = config_.blend_softness * costs[0] + 1e-3f;
+    const float scale = config().blend_softness * costs[0] + 1e-3f;
     std::array<float, kMaxTopK> w{};
     for (int i = 0; i < count; ++i) w[static_cast<std::size_t>(i)] = std::exp(-(costs[i] - costs[0]) / scale);
     return w;
@@ -282,8 +348,8 @@ class Pipeline {
   void blend_history(const int* slots, const float* costs, int count) noexcept;
   void update_history() noexcept;
 
+  Model model_;  // shared, immutable; the Integrator points into it, never into *this
   const Database* database_;
-  PipelineConfig config_;
   Confidence confidence_;
   Solver solver_;
   IntegratorType integrator_;
@@ -296,6 +362,8 @@ class Pipeline {
   ReplacementQuery query_;
   ReplacementResult result_;
   std::array<Pose, kMaxTopK + 1> candidates_;
+  // Pointers into candidates_, each written in process() before the Integrator reads it
+  // that frame: no stale pointer survives a move.
   std::array<const Pose*, kMaxTopK + 1> candidate_ptr_{};
   Pose previous_output_;
   Pose history_blend_;  // take_history: the blend of the history's frames (rotations as pushed, root heading-free)
@@ -335,24 +403,23 @@ class Pipeline {
 // ---------------------------------------------------------------------------
 
 template <class Components>
-Pipeline<Components>::Pipeline(const Database& database, Limits limits, PipelineConfig config)
-    : database_(&database),
-      config_(with_knee_bend_test(database.skeleton(), config)),
-      confidence_(database.skeleton(), std::move(limits), config_.confidence),
-      solver_(database),
-      joint_count_(database.skeleton().joint_count()) {
-  if (config_.top_k < 1) config_.top_k = 1;
-  if (config_.top_k > kMaxTopK) config_.top_k = kMaxTopK;
-  config_.history_top_k = std::clamp(config_.history_top_k, 1, kMaxTopK);
-  config_.search_top_k = std::clamp(config_.search_top_k, config_.top_k, kMaxTopK);
-  integrator_ = IntegratorType(database.skeleton(), &confidence_.limits(), &confidence_.body(), config_.integrator);
-  legs_ = find_legs(database.skeleton());
-  history_ = StreamHistory(database, config_.history_frames);
-  reset();
+PipelineModel<Components>::PipelineModel(const Database& database, Limits limits, PipelineConfig config) {
+  const PipelineConfig applied = with_knee_bend_test(database.skeleton(), config);
+  Confidence confidence(database.skeleton(), std::move(limits), applied.confidence);
+  auto search = std::make_shared<const Search>(database);
+  state_ = std::make_shared<const State>(State{&database, clamped(applied), std::move(confidence), std::move(search)});
 }
 
 template <class Components>
-PipelineConfig Pipeline<Components>::with_knee_bend_test(const Skeleton& skeleton, PipelineConfig config) {
+PipelineConfig PipelineModel<Components>::clamped(PipelineConfig config) noexcept {
+  config.top_k = std::clamp(config.top_k, 1, kMaxTopK);
+  config.history_top_k = std::clamp(config.history_top_k, 1, kMaxTopK);
+  config.search_top_k = std::clamp(config.search_top_k, config.top_k, kMaxTopK);
+  return config;
+}
+
+template <class Components>
+PipelineConfig PipelineModel<Components>::with_knee_bend_test(const Skeleton& skeleton, PipelineConfig config) {
   ConfidenceConfig& c = config.confidence;
   if ((!config.knee_bend_test && !config.elbow_bend_test) || c.range_of_motion_enabled) return config;
   c.range_of_motion_enabled = true;
@@ -368,6 +435,23 @@ PipelineConfig Pipeline<Components>::with_knee_bend_test(const Skeleton& skeleto
   }
   return config;
 }
+
+template <class Components>
+Pipeline<Components>::Pipeline(const Model& model)
+    : model_(model),
+      database_(&model.database()),
+      confidence_(model.confidence()),
+      solver_(model.database(), model.search()),
+      integrator_(model.skeleton(), &model.limits(), &model.body(), model.config().integrator),
+      joint_count_(model.skeleton().joint_count()),
+      legs_(find_legs(model.skeleton())),
+      history_(model.database(), model.config().history_frames) {
+  reset();
+}
+
+template <class Components>
+Pipeline<Components>::Pipeline(const Database& database, Limits limits, PipelineConfig config)
+    : Pipeline(Model(database, std::move(limits), config)) {}
 
 template <class Components>
 void Pipeline<Components>::reset() noexcept {
@@ -402,9 +486,9 @@ void Pipeline<Components>::compose_match(int sample, const Pose& facing, Pose& o
 
 template <class Components>
 void Pipeline<Components>::keep_matches_apart() noexcept {
-  const int separation = config_.match_separation_samples;
+  const int separation = config().match_separation_samples;
   int kept = 0;
-  for (int i = 0; i < result_.match_count && kept < config_.top_k; ++i) {
+  for (int i = 0; i < result_.match_count && kept < config().top_k; ++i) {
     const Match m = result_.matches[static_cast<std::size_t>(i)];
     bool near = false;
     for (int k = 0; k < kept && !near && separation > 1; ++k) {
@@ -444,7 +528,7 @@ void Pipeline<Components>::blend_candidates(const Pose& facing) noexcept {
 template <class Components>
 bool Pipeline<Components>::try_leg_exchange() noexcept {
   // Both thighs low, every leg joint measured, and a previous output to compare with.
-  if (!config_.undo_leg_swap || legs_.empty() || !have_previous_) return false;
+  if (!config().undo_leg_swap || legs_.empty() || !have_previous_) return false;
   for (const std::vector<int>* side : {&legs_.a, &legs_.b}) {
     if (out_.labels.label[static_cast<std::size_t>(side->front())] != Label::low) return false;
     for (int j : *side)
@@ -503,7 +587,7 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   // its fade starts (seen_late_). With noisy_smoothing_s = 0 (no estimate) the fade's
   // start still needs one: the default time constant then.
   {
-    const float tau = config_.noisy_smoothing_s > 0.f ? config_.noisy_smoothing_s : PipelineConfig{}.noisy_smoothing_s;
+    const float tau = config().noisy_smoothing_s > 0.f ? config().noisy_smoothing_s : PipelineConfig{}.noisy_smoothing_s;
     const double dt = have_previous_ ? std::clamp(clean_.time_s - last_time_s_, 0.0, 0.1) : 0.0;
     const float a = 1.f - std::exp(-static_cast<float>(dt) / tau);
     for (int j = 0; j < joint_count_; ++j) {
@@ -532,7 +616,7 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   trust_measured_.fill(false);
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
-    if (config_.noisy_smoothing_s > 0.f && smoothed_valid_[ju] && out_.labels.noisy[ju]) {
+    if (config().noisy_smoothing_s > 0.f && smoothed_valid_[ju] && out_.labels.noisy[ju]) {
       own_[ju] = smoothed_own_[ju] = true;
       query_input_.local_rotations[ju] = smoothed_.local_rotations[ju];
     }
@@ -576,9 +660,9 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   }
   query_.input = &query_input_;
   query_.previous_output = have_previous_ ? &previous_output_ : nullptr;
-  query_.weights = &config_.weights;
-  query_.top_k = config_.search_top_k;
-  query_.work_limit = config_.search_work_limit;
+  query_.weights = &config().weights;
+  query_.top_k = config().search_top_k;
+  query_.work_limit = config().search_work_limit;
 
   int candidate_count = 0;
   result_.match_count = 0;
@@ -602,7 +686,7 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
     candidate_ptr_[0] = &candidates_[0];
     if (any_own) candidate_count = 1;
   }
-  if (history_.size() > 0 && (needs_database || (any_smoothed && config_.noisy_history_weight > 0.f))) {
+  if (history_.size() > 0 && (needs_database || (any_smoothed && config().noisy_history_weight > 0.f))) {
     out_.from_history = take_history(database_match);
     if (out_.from_history) candidate_count = std::max(candidate_count, 1);
   }
@@ -629,8 +713,8 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     const int p = database_->skeleton().parent(j);
-    const bool plausible = out_.labels.range_of_motion[ju] <= config_.confidence.range_enter_rad &&
-                           out_.labels.interference[ju] <= config_.confidence.interference_enter_m;
+    const bool plausible = out_.labels.range_of_motion[ju] <= config().confidence.range_enter_rad &&
+                           out_.labels.interference[ju] <= config().confidence.interference_enter_m;
     doubtful_[ju] = valid_[ju] && !own_[ju] &&
                     ((out_.labels.abrupt[ju] && plausible) ||
                      (p >= 0 && out_.labels.decided_by[ju] == Cue::hierarchy && doubtful_[static_cast<std::size_t>(p)]));
@@ -654,10 +738,10 @@ bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
   StreamHistory::Mask needed;  // the joints left for the database
   for (int j = 0; j < joint_count_; ++j)
     if (replace_[static_cast<std::size_t>(j)] && !own_[static_cast<std::size_t>(j)]) needed.set(static_cast<std::size_t>(j));
-  history_.prepare(query_input_, query_.confident, config_.weights, needed);
+  history_.prepare(query_input_, query_.confident, config().weights, needed);
   std::array<int, kMaxTopK> slots{};
   std::array<float, kMaxTopK> costs{};
-  const int taken = history_.nearest_k(config_.history_top_k, config_.history_separation_frames, slots.data(), costs.data());
+  const int taken = history_.nearest_k(config().history_top_k, config().history_separation_frames, slots.data(), costs.data());
   if (taken == 0) return false;
   const int slot = slots[0];
   const float cost = costs[0];
@@ -668,7 +752,7 @@ bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
   // The history's frame is used only when it matches the trusted joints more closely than
   // the database's best sample (when the database was searched).
   if (have_database_match && !(cost < history_.cost(database_->feature_row(result_.matches[0].sample)))) return false;
-  const float share = config_.noisy_history_weight;
+  const float share = config().noisy_history_weight;
   Pose& candidate = candidates_[0];
   blend_history(slots.data(), costs.data(), taken);
   const glm::quat* q = history_blend_.local_rotations.data();
@@ -724,8 +808,8 @@ void Pipeline<Components>::update_history() noexcept {
   if (turned.any()) {
     // the frames of the last frozen_s (at this frame's step; one at least)
     const double dt = clean_.time_s - last_time_s_;
-    const double step = have_previous_ && dt > 1e-4 && dt <= config_.confidence.max_dt_s ? dt : 1.0 / 30.0;
-    const long long frames = std::max(1LL, static_cast<long long>(std::ceil(static_cast<double>(config_.confidence.frozen_s) / step - 1e-3)));
+    const double step = have_previous_ && dt > 1e-4 && dt <= config().confidence.max_dt_s ? dt : 1.0 / 30.0;
+    const long long frames = std::max(1LL, static_cast<long long>(std::ceil(static_cast<double>(config().confidence.frozen_s) / step - 1e-3)));
     history_.distrust_since(frame_index_ - std::min(frames, static_cast<long long>(history_.capacity())), turned);
   }
   if (trusted.any()) history_.push(clean_.pose, frame_index_, trusted);

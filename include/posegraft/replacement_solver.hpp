@@ -115,6 +115,8 @@ struct ScratchOf<S, true> {
 template <class Search = BoxTreeSearch>
 class ReplacementSolver {
  public:
+  /// The search policy; PipelineModel builds one index of it and shares it.
+  using SearchType = Search;
   /// Builds the search index for `database` (setup time; may allocate and throw).
   /// The database must outlive the solver.
   explicit ReplacementSolver(const PoseDatabase& database)
