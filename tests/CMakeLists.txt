@@ -25,6 +25,9 @@ foreach(src IN LISTS POSEGRAFT_TEST_SOURCES)
   add_test(NAME ${short} COMMAND posegraft-test-${short} --order rand --rng-seed 20261213)
   set_tests_properties(${short} PROPERTIES WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 endforeach()
+# Several tracked people in parallel threads (tests/test_pipeline_model.cpp).
+find_package(Threads REQUIRED)
+target_link_libraries(posegraft-test-pipeline_model PRIVATE Threads::Threads)
 
 # A measurement tool beside the tests (tests/tools): the tests' protocol headers and data.
 function(posegraft_test_tool name source)
