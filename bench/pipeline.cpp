@@ -1,7 +1,7 @@
 // posegraft-bench-pipeline: per-frame cost of Pipeline::process on the Kinect v2 layout.
 //
 //   posegraft-bench-pipeline [--data DIR] [--repeat N] [--input NAME] [--database CACHE] [--top-k K]
-//                            [--work-limit W]
+//                            [--work-limit W] [--streams N]
 //
 // Database: every CMU clip of DIR (default: ../shared/data/mocap/cmu when present,
 // else the sample clips) except the held-out one, retargeted to kinect_v2, 30 fps,
@@ -21,11 +21,18 @@
 // limit counts, which takes a leaf's row once). Baseline in the same run:
 // JointConfidence::evaluate alone on the same frames. Prints median / p99 / max in
 // microseconds and the ratio to the baseline.
+//
+// --streams N (default 1): N tracked people over ONE PipelineModel (one search index),
+// one Pipeline each, stepped in turn in every frame on one thread as a tracker loop
+// would. Stream i's input is the held-out clip with fault seed i + 1 (stream 0's is the
+// input above). The times, frame counts, errors and work figures pool every stream; the
+// baseline runs on stream 0's frames. For the peak memory of N people (docs/benchmarks.md).
 #include <posegraft/posegraft.hpp>
 
 #include <algorithm>
 #include <array>
 #include <chrono>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <limits>
@@ -49,6 +56,7 @@ int main(int argc, char** argv) try {
   int repeat = 20;
   std::string input_name, cache;
   PipelineConfig config;
+  int streams = 1;
   for (int i = 1; i < argc; i += 2) {
     const std::string a = argv[i];
     if (i + 1 >= argc) throw Error("", 0, "option " + a + " needs a value");
@@ -63,7 +71,10 @@ int main(int argc, char** argv) try {
     else if (a == "--history-frames") config.history_frames = std::atoi(argv[i + 1]);
     else if (a == "--history-top-k") config.history_top_k = std::atoi(argv[i + 1]);
     else if (a == "--history-separation") config.history_separation_frames = std::atoi(argv[i + 1]);
-    else throw Error("", 0, "unknown option " + a + " (options: --data DIR --repeat N --input NAME --database CACHE --top-k K --search-top-k K --match-separation SAMPLES --work-limit W --history-frames N --history-top-k K --history-separation FRAMES)");
+    else if (a == "--streams") {
+      streams = std::atoi(argv[i + 1]);
+      if (streams < 1 || streams > 64) throw Error("", 0, "--streams takes 1..64, not " + std::string(argv[i + 1]));
+    } else throw Error("", 0, "unknown option " + a + " (options: --data DIR --repeat N --input NAME --database CACHE --top-k K --search-top-k K --match-separation SAMPLES --work-limit W --history-frames N --history-top-k K --history-separation FRAMES --streams N)");
   }
   std::vector<std::string> files;
   for (const auto& e : fs::directory_iterator(dir))
@@ -95,9 +106,14 @@ int main(int argc, char** argv) try {
   const LimitTable limits = LimitTable::learn(layout, clips, LimitTable::defaults_for(layout), learn);
   eval::FaultConfig faults;
   faults.events_per_second = 1.0;
-  const eval::FaultedSequence input = eval::inject_faults(held, faults, 1);
+  std::vector<eval::FaultedSequence> inputs;
+  for (int k = 0; k < streams; ++k) inputs.push_back(eval::inject_faults(held, faults, static_cast<std::uint64_t>(k) + 1));
+  const eval::FaultedSequence& input = inputs.front();
 
-  Pipeline<> pipeline(database, limits, config);
+  const PipelineModel<> model(database, limits, config);
+  std::vector<Pipeline<>> pipelines;
+  for (int k = 0; k < streams; ++k) pipelines.emplace_back(model);
+  const Pipeline<>& pipeline = pipelines.front();
   JointConfidence<> confidence(layout, limits);
   ConfidenceLabels labels;
   std::vector<double> ours, base, work;
@@ -109,32 +125,39 @@ int main(int argc, char** argv) try {
   long long faulty = 0;
   using Clock = std::chrono::steady_clock;
   for (int r = 0; r < repeat; ++r) {
-    pipeline.reset();
-    pipeline.set_search_stats(r == 0 ? &stats : nullptr);
+    for (Pipeline<>& p : pipelines) {
+      p.reset();
+      p.set_search_stats(r == 0 ? &stats : nullptr);
+    }
     confidence.reset();
     for (std::size_t fi = 0; fi < input.frames.size(); ++fi) {
-      const Frame& f = input.frames[fi];
-      const SearchStats before = stats;
-      const auto t0 = Clock::now();
-      const PipelineOutput& out = pipeline.process(f);
-      const auto t1 = Clock::now();
-      if (r == 0 && out.match_count > 0)
-        work.push_back(static_cast<double>(stats.boxes - before.boxes + stats.rows - before.rows + stats.row_bounds - before.row_bounds));
-      confidence.evaluate(f, labels);
-      const auto t2 = Clock::now();
-      if (out.pose.joint_count != layout.joint_count()) return 3;
-      searched += out.match_count > 0;
-      cut += !out.search_complete;
-      bool corrupted = false;
-      for (int j = 0; j < layout.joint_count(); ++j) corrupted = corrupted || input.corrupted[fi][static_cast<std::size_t>(j)];
-      if (r == 0 && corrupted) {
-        const Pose& truth = held.frames[static_cast<std::size_t>(input.truth_frame[fi])];
-        raw_sum += eval::mean_joint_position_error_m(layout, f.pose, truth);
-        ours_sum += eval::mean_joint_position_error_m(layout, out.pose, truth);
-        ++faulty;
+      for (std::size_t k = 0; k < pipelines.size(); ++k) {
+        const eval::FaultedSequence& in = inputs[k];
+        if (fi >= in.frames.size()) continue;
+        const Frame& f = in.frames[fi];
+        const SearchStats before = stats;
+        const auto t0 = Clock::now();
+        const PipelineOutput& out = pipelines[k].process(f);
+        const auto t1 = Clock::now();
+        if (r == 0 && out.match_count > 0)
+          work.push_back(static_cast<double>(stats.boxes - before.boxes + stats.rows - before.rows + stats.row_bounds - before.row_bounds));
+        if (k == 0) {
+          confidence.evaluate(f, labels);
+          base.push_back(std::chrono::duration<double, std::micro>(Clock::now() - t1).count());
+        }
+        if (out.pose.joint_count != layout.joint_count()) return 3;
+        searched += out.match_count > 0;
+        cut += !out.search_complete;
+        bool corrupted = false;
+        for (int j = 0; j < layout.joint_count(); ++j) corrupted = corrupted || in.corrupted[fi][static_cast<std::size_t>(j)];
+        if (r == 0 && corrupted) {
+          const Pose& truth = held.frames[static_cast<std::size_t>(in.truth_frame[fi])];
+          raw_sum += eval::mean_joint_position_error_m(layout, f.pose, truth);
+          ours_sum += eval::mean_joint_position_error_m(layout, out.pose, truth);
+          ++faulty;
+        }
+        ours.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
       }
-      ours.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
-      base.push_back(std::chrono::duration<double, std::micro>(t2 - t1).count());
     }
   }
   const double m = percentile(ours, 0.5), p99 = percentile(ours, 0.99), mx = percentile(ours, 1.0);
@@ -143,13 +166,14 @@ int main(int argc, char** argv) try {
     std::printf("database: %d poses (%zu clips of %s, kinect_v2, 30 fps, mirrored)", database.sample_count(), clips.size(), dir.c_str());
   else
     std::printf("database: %d poses (cache %s)", database.sample_count(), cache.c_str());
-  std::printf("; input %s, %zu frames x %d replays, top_k %d, work limit %lld\n", fs::path(files[input_index]).filename().string().c_str(),
-              input.frames.size(), repeat, pipeline.config().top_k, pipeline.config().search_work_limit);
+  std::printf("; input %s, %zu frames x %d replays", fs::path(files[input_index]).filename().string().c_str(), input.frames.size(), repeat);
+  if (streams > 1) std::printf(" x %d streams", streams);
+  std::printf(", top_k %d, work limit %lld\n", pipeline.config().top_k, pipeline.config().search_work_limit);
   std::printf("{\"method\":\"pipeline\",\"poses\":%d,\"median_us\":%.2f,\"p99_us\":%.2f,\"max_us\":%.2f,\"searched_frames\":%lld,\"cut_frames\":%lld,"
-              "\"faulty_frames\":%lld,\"raw_faulty_mm\":%.2f,\"faulty_mm\":%.2f,\"work_median\":%.0f,\"work_p99\":%.0f}\n",
+              "\"faulty_frames\":%lld,\"raw_faulty_mm\":%.2f,\"faulty_mm\":%.2f,\"work_median\":%.0f,\"work_p99\":%.0f,\"streams\":%d}\n",
               database.sample_count(), m, p99, mx, searched, cut, faulty, faulty ? 1000.0 * raw_sum / faulty : 0.0,
               faulty ? 1000.0 * ours_sum / faulty : 0.0,
-              work.empty() ? 0.0 : percentile(work, 0.5), work.empty() ? 0.0 : percentile(work, 0.99));
+              work.empty() ? 0.0 : percentile(work, 0.5), work.empty() ? 0.0 : percentile(work, 0.99), streams);
   std::printf("{\"method\":\"confidence_only\",\"poses\":%d,\"median_us\":%.2f,\"p99_us\":%.2f}\n", database.sample_count(),
               bm, bp99);
   std::printf("pipeline / confidence stage alone: %.1fx (median), %.1fx (p99)\n", m / bm, p99 / bp99);
