@@ -271,12 +271,12 @@ class PipelineModel {
 template <class Components = DefaultComponents>
 class Pipeline {
  public:
-  using Limits = typename Components::Limits;
-  using Database = typename Components::Database;
-  using Confidence = typename Components::Confidence;
-  using Solver = typename Components::Solver;
+  using Model = PipelineModel<Components>;  // the stage types below are the model's
+  using Limits = typename Model::Limits;
+  using Database = typename Model::Database;
+  using Confidence = typename Model::Confidence;
+  using Solver = typename Model::Solver;
   using IntegratorType = typename Components::Integrator;
-  using Model = PipelineModel<Components>;
 
   /// Setup: one more tracked person over `model` (allocates this stream's state; the
   /// search index, limits and body model are the model's, shared).
