@@ -222,7 +222,6 @@ struct PipelineOutput {
   bool from_history = false;
 };
 
-
 /// What every tracked person shares: the database (borrowed), the limits and body model
 /// (held by the stage-1 object each pipeline starts from), the configuration with its
 /// setup-derived parts applied (knee_bend_test, elbow_bend_test, ranges clamped) and one
