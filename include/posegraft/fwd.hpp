@@ -44,11 +44,25 @@ struct ConfidenceLabels;
 struct ConfidenceConfig;
 template <class Limits>
 class JointConfidence;
+// limbs (limbs.hpp)
+struct Limb;
+struct LegPair;
+// stages 2-3 and the pipeline (integrator.hpp, pipeline.hpp)
+struct IntegratorConfig;
+struct IntegratorInput;
+template <class Limits, class Body>
+class Integrator;
+struct DefaultComponents;
+struct PipelineConfig;
+struct PipelineOutput;
+template <class Components>
+class PipelineModel;
+template <class Components>
+class Pipeline;
 namespace eval {
 enum class FaultType : std::uint8_t;
 struct FaultEvent;
 struct FaultConfig;
 struct FaultedSequence;
-struct Limb;
 }  // namespace eval
 }  // namespace posegraft

@@ -160,8 +160,8 @@ inline float azure_kinect_confidence(int confidence_level) noexcept {
 /// `out`'s positions, states and time in layout order (has_positions = true;
 /// joint_count = the layout's). Layout joints without a sensor source are missing.
 /// Rotations are left untouched: PositionsToRotations::solve() fills them. With a
-/// Kinect v2 recording (io::read_kinect2_csv): set_sensor_positions(map,
-/// CameraToBody::kinect_v2(), frame.position_m.data(), frame.state.data(), 25, frame.time_s, out).
+/// Kinect v2 recording (io::read_kinect2_csv): set_sensor_positions(map, layout.joint_count(),
+/// CameraToBody::kinect_v2(), frame.position_m.data(), frame.state.data(), nullptr, 25, frame.time_s, out).
 /// `confidences` may be null. No allocation.
 inline void set_sensor_positions(const SensorJointMap& map, int layout_joint_count, const CameraToBody& camera,
                                  const glm::vec3* positions, const JointState* states, const float* confidences, int count,
