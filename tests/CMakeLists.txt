@@ -45,6 +45,15 @@ posegraft_test_tool(posegraft-confidence-sweep tools/confidence_sweep.cpp)
 add_test(NAME confidence_sweep_sample COMMAND posegraft-confidence-sweep --data ${POSEGRAFT_SAMPLE_DATA_DIR}/cmu jump_latch_max_s 0.3)
 set_tests_properties(confidence_sweep_sample PROPERTIES
   PASS_REGULAR_EXPRESSION "^clean [0-9.]+ %, [0-9]+ of 17 files above 0.5 %:.* \\| recall 0\\.9[0-9]+: dropout 1\\.000")
+# posegraft-repair judged as a user runs it: a held-out clip at another rate with the
+# converter's T-pose kept, faults as BVH + STATES.csv, scored against the truth.
+if(TARGET posegraft-repair)
+  posegraft_test_tool(posegraft-repair-check tools/repair_check.cpp)
+  foreach(rate 30 120)
+    add_test(NAME repair_check_${rate}hz COMMAND posegraft-repair-check --repair $<TARGET_FILE:posegraft-repair>
+      --data ${POSEGRAFT_SAMPLE_DATA_DIR}/cmu --clip 13_26 --rate ${rate} --work ${CMAKE_CURRENT_BINARY_DIR}/repair_check_${rate} --check)
+  endforeach()
+endif()
 add_test(NAME confidence_sweep_bad_setting COMMAND posegraft-confidence-sweep frozen_s many)
 set_tests_properties(confidence_sweep_bad_setting PROPERTIES WILL_FAIL TRUE)
 
