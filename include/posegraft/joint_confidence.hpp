@@ -384,10 +384,27 @@ class JointConfidence {
   void setup();
   /// The continuity cue of joint j with rotation q (pass 1): its score, the ring entry of
   /// this frame, and the frozen / moving bookkeeping. `base` is the baseline's ring slot
-  /// (-1 none), `frame_dt` this frame's time step, judged when `judge_time`; `sensor_low`:
-  /// the sensor does not vouch for the joint in this frame.
-  float continuity(int j, const glm::quat& q, double now, double frame_dt, bool judge_time, int base, bool sensor_low,
+  /// (-1 none), `frame_dt` this frame's time step, judged when `judge_time`; `sensor_back`:
+  /// the sensor vouches for the joint again after not doing so in the previous frame.
+  float continuity(int j, const glm::quat& q, double now, double frame_dt, bool judge_time, int base, bool sensor_back,
                    detail_confidence::MotionRing::Joint& entry, bool& any_moving) noexcept;
+  /// ConfidenceConfig::continuity_scale of joint j (1 where it is not positive).
+  float continuity_scale(std::size_t j) const noexcept { return config_.continuity_scale[j] > 0.f ? config_.continuity_scale[j] : 1.f; }
+  /// One frame of a cue's hysteresis: active above `enter`, released once the score stayed
+  /// below `exit` for release_s (`calm_s` counts that time, each frame with its step).
+  void hysteresis(float score, float enter, float exit, double frame_dt, bool& active, float& calm_s) const noexcept {
+    if (score > enter) {
+      active = true;
+      calm_s = 0.f;
+    } else if (active) {
+      if (score < exit) {
+        calm_s += static_cast<float>(frame_dt);
+        if (calm_s >= config_.release_s - kTimeSlack) active = false;
+      } else {
+        calm_s = 0.f;
+      }
+    }
+  }
 
   Skeleton skeleton_;
   Limits limits_;
@@ -422,7 +439,6 @@ class JointConfidence {
   std::array<bool, kMaxJoints> oscillating_{};      ///< the jitter test fired during this continuity run
   std::array<float, kMaxJoints> continuity_run_s_{};  ///< how long (s) the joint has been low by continuity
   std::array<bool, kMaxJoints> resumed_{};          ///< this frame's step was a resumption
-  std::array<bool, kMaxJoints> sensor_was_low_{};   ///< the sensor did not vouch for the joint in the previous frame
   std::array<float, kMaxJoints> calm_s_{};          ///< how long (s) the joint has moved consistently (re-acquisition)
   std::array<float, kMaxJoints> speed_{};           ///< this frame's baseline speed (rad/s; 0 when not judged)
   std::array<bool, kMaxJoints> sudden_{};           ///< this frame's speed / acceleration tests fired
@@ -582,7 +598,6 @@ void JointConfidence<Limits>::reset() noexcept {
   sudden_.fill(false);
   continuity_run_s_.fill(0.f);
   resumed_.fill(false);
-  sensor_was_low_.fill(false);
   calm_s_.fill(0.f);
   ever_moved_.fill(false);
   still_s_.fill(0.f);
@@ -599,7 +614,7 @@ void JointConfidence<Limits>::reset() noexcept {
 
 template <class Limits>
 float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now, double dt, bool judge_time, int base,
-                                          bool sensor_low, detail_confidence::MotionRing::Joint& entry, bool& any_moving) noexcept {
+                                          bool sensor_back, detail_confidence::MotionRing::Joint& entry, bool& any_moving) noexcept {
   const ConfidenceConfig& c = config_;
   const auto ju = static_cast<std::size_t>(j);
   entry = detail_confidence::MotionRing::Joint{};
@@ -616,7 +631,7 @@ float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now,
   // The single-frame step: flips, resumptions and frozen runs are events between two frames.
   const glm::quat d = glm::conjugate(prev_rotation_[ju]) * q;  // this frame's step, in the bone's frame
   const float step = glm::length(detail_confidence::rotation_vector(d));
-  const float scale = c.continuity_scale[ju] > 0.f ? c.continuity_scale[ju] : 1.f;
+  const float scale = continuity_scale(ju);
   float cont = 0.f;
   // RESUMPTION: the step that ends a fault already seen is the tracker coming back, not a
   // new jump -- (a) the step out of a frozen run (the stale value is replaced by the
@@ -628,7 +643,7 @@ float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now,
   // hold, and restarts the derivative chain (the velocity across the step is the fault's,
   // not the motion's).
   bool& resumed = resumed_[ju];
-  resumed = c.resume_after_faults && ((step >= c.frozen_epsilon_rad && frozen_active_[ju]) || (sensor_was_low_[ju] && !sensor_low));
+  resumed = c.resume_after_faults && ((step >= c.frozen_epsilon_rad && frozen_active_[ju]) || sensor_back);
   if (flip_rad_[ju] > 0.f && now >= flip_until_s_[ju]) flip_rad_[ju] = 0.f;
   if (c.resume_after_faults && flip_rad_[ju] > 0.f && step >= 0.5f * flip_rad_[ju] && math::angle(d * flip_step_[ju]) < 0.5f * flip_rad_[ju]) {
     resumed = true;
@@ -794,12 +809,13 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
       abrupt_[ju] = false;
       continuity_run_s_[ju] = 0.f;
       still_s_[ju] = 0.f;
-      sensor_was_low_[ju] = false;
+      sensor_low_[ju] = false;
       calm_s_[ju] = 0.f;
       range_active_[ju] = false;
       interference_active_[ju] = false;
       continue;
     }
+    const bool sensor_was_low = sensor_low_[ju];  // the previous frame's
     sensor_low_[ju] = false;
     if (!evaluated_[ju]) continue;
     const glm::quat q = math::normalize_or_identity(frame.pose.local_rotations[ju]);
@@ -807,7 +823,7 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     // sensor
     bool sensor_low = (state == JointState::inferred && c.inferred_is_low) || (given >= 0.f && given < c.sensor_confidence_min);
 
-    float cont = continuity(j, q, now, dt, judge_time, base, sensor_low, entries_[ju], any_moving);
+    float cont = continuity(j, q, now, dt, judge_time, base, sensor_was_low && !sensor_low, entries_[ju], any_moving);
     if (c.position_speed_max_m_s > 0.f && frame.has_positions && have_prev_[ju] && judge_time && have_prev_position_[ju]) {
       const float v = glm::length(frame.position_m[ju] - prev_position_[ju]) / static_cast<float>(dt);
       cont = std::max(cont, v / c.position_speed_max_m_s);
@@ -836,20 +852,9 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
       if (!waited || convention_found_[ju]) rom = 0.f;
     }
     out.range_of_motion[ju] = rom;
-    if (rom > c.range_enter_rad) {
-      range_active_[ju] = true;
-      range_calm_s_[ju] = 0.f;
-    } else if (range_active_[ju]) {
-      if (rom < c.range_exit_rad) {
-        range_calm_s_[ju] += static_cast<float>(frame_dt);
-        if (range_calm_s_[ju] >= c.release_s - kTimeSlack) range_active_[ju] = false;
-      } else {
-        range_calm_s_[ju] = 0.f;
-      }
-    }
+    hysteresis(rom, c.range_enter_rad, c.range_exit_rad, frame_dt, range_active_[ju], range_calm_s_[ju]);
 
     sensor_low_[ju] = sensor_low;
-    sensor_was_low_[ju] = sensor_low;
   }
   // frozen joints, and the labels of the joint-wise cues
   for (int j = 0; j < n; ++j) {
@@ -869,7 +874,7 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     // release_s: it guards the frames right after a jump, not a joint that moves plausibly
     // again. Consistent: a score below half the threshold, and for a shaking joint (whose
     // random steps score low on some frames) a speed no reversal counts at.
-    const float vmin = c.jitter_speed_min_rad_s * (c.continuity_scale[ju] > 0.f ? c.continuity_scale[ju] : 1.f);
+    const float vmin = c.jitter_speed_min_rad_s * continuity_scale(ju);
     const bool consistent = cont < 0.5f && (!oscillating_[ju] || speed_[ju] <= vmin);
     calm_s_[ju] = consistent ? calm_s_[ju] + static_cast<float>(frame_dt) : 0.f;
     if (calm_s_[ju] >= c.release_s - kTimeSlack) continuity_until_s_[ju] = -1e300;
@@ -970,17 +975,7 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
     if (out.label[ju] == Label::missing || !evaluated_[ju]) continue;
     const float depth = blamed_[ju];
     out.interference[ju] = depth;
-    if (depth > c.interference_enter_m) {
-      interference_active_[ju] = true;
-      interference_calm_s_[ju] = 0.f;
-    } else if (interference_active_[ju]) {
-      if (depth < c.interference_exit_m) {
-        interference_calm_s_[ju] += static_cast<float>(frame_dt);
-        if (interference_calm_s_[ju] >= c.release_s - kTimeSlack) interference_active_[ju] = false;
-      } else {
-        interference_calm_s_[ju] = 0.f;
-      }
-    }
+    hysteresis(depth, c.interference_enter_m, c.interference_exit_m, frame_dt, interference_active_[ju], interference_calm_s_[ju]);
     if (interference_active_[ju] && out.label[ju] == Label::confident) {
       out.label[ju] = Label::low;
       out.decided_by[ju] = Cue::interference;
