@@ -339,6 +339,13 @@ class Pipeline {
   }
   void blend_candidates(const Pose& facing) noexcept;
   bool try_leg_exchange() noexcept;
+  /// Joint j is low only by the hierarchy rule, under a parent marked in `parent_mark`.
+  bool low_under(int j, const std::array<bool, kMaxJoints>& parent_mark) const noexcept {
+    const int p = database_->skeleton().parent(j);
+    const auto ju = static_cast<std::size_t>(j);
+    return p >= 0 && out_.labels.label[ju] == Label::low && out_.labels.decided_by[ju] == Cue::hierarchy &&
+           parent_mark[static_cast<std::size_t>(p)];
+  }
   /// PipelineConfig::history_frames: when the best history frame beats the database's best
   /// match (or there is none), puts its rotations into candidate 0 for the joints left for
   /// the database and moves the noisy joints' estimates towards it. True when it did.
@@ -375,6 +382,9 @@ class Pipeline {
   // Per joint the low-passed measurement (PipelineConfig::noisy_smoothing_s).
   Pose smoothed_;
   std::array<bool, kMaxJoints> smoothed_valid_{};
+  // its time constant: noisy_smoothing_s; with 0 (no estimate) the fade's start still needs
+  // one, the default's (setup)
+  float smoothing_tau_s_ = PipelineConfig{}.noisy_smoothing_s;
   // Joints whose replacement is an estimate from their own measurement (held in
   // query_input_): the low-passed value of a noisy joint, or the legs exchanged back.
   std::array<bool, kMaxJoints> own_{};
@@ -445,6 +455,7 @@ Pipeline<Components>::Pipeline(const Model& model)
       joint_count_(model.skeleton().joint_count()),
       legs_(find_legs(model.skeleton())),
       history_(model.database(), model.config().history_frames) {
+  if (model.config().noisy_smoothing_s > 0.f) smoothing_tau_s_ = model.config().noisy_smoothing_s;
   reset();
 }
 
@@ -583,10 +594,9 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   }
 
   // The low-passed measurement of every valid joint: a noisy joint's estimate, and where
-  // its fade starts (seen_late_). With noisy_smoothing_s = 0 (no estimate) the fade's
-  // start still needs one: the default time constant then.
+  // its fade starts (seen_late_).
   {
-    const float tau = config().noisy_smoothing_s > 0.f ? config().noisy_smoothing_s : PipelineConfig{}.noisy_smoothing_s;
+    const float tau = smoothing_tau_s_;
     const double dt = have_previous_ ? std::clamp(clean_.time_s - last_time_s_, 0.0, 0.1) : 0.0;
     const float a = 1.f - std::exp(-static_cast<float>(dt) / tau);
     for (int j = 0; j < joint_count_; ++j) {
@@ -627,9 +637,7 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
     }
     // a joint low only under a flipped (or so kept) parent keeps its measured local
     // rotation: the flip turned the parent, not this joint
-    const int p = database_->skeleton().parent(j);
-    trust_measured_[ju] = p >= 0 && valid_[ju] && out_.labels.label[ju] == Label::low && out_.labels.decided_by[ju] == Cue::hierarchy &&
-                          (out_.labels.flipped[static_cast<std::size_t>(p)] || trust_measured_[static_cast<std::size_t>(p)]);
+    trust_measured_[ju] = valid_[ju] && (low_under(j, out_.labels.flipped) || low_under(j, trust_measured_));
   }
   out_.legs_exchanged = try_leg_exchange();
   if (out_.legs_exchanged)
@@ -699,25 +707,21 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   in.candidates = candidate_ptr_.data();
   in.candidate_count = candidate_count;
   in.fade_in_fast = &own_;
-  // A noisy joint has shaken for a few frames before the jitter test saw it (two
-  // reversals): when it turns low, its fade starts from its low-passed measurement.
-  for (int j = 0; j < joint_count_; ++j)
-    seen_late_[static_cast<std::size_t>(j)] = out_.labels.noisy[static_cast<std::size_t>(j)] && smoothed_valid_[static_cast<std::size_t>(j)];
-  in.seen_late = &seen_late_;
-  in.onset_rotations = &smoothed_;
-  // HARM GUARD: a joint low only for moving abruptly, whose measurement the body can take
-  // (in range, not inside the body), may well be right: its fade starts from the live
-  // measurement, so the replacement moves it little before re-acquisition ends the flag;
-  // the same for its children that are low only under it.
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
-    const int p = database_->skeleton().parent(j);
+    // A noisy joint has shaken for a few frames before the jitter test saw it (two
+    // reversals): when it turns low, its fade starts from its low-passed measurement.
+    seen_late_[ju] = out_.labels.noisy[ju] && smoothed_valid_[ju];
+    // HARM GUARD: a joint low only for moving abruptly, whose measurement the body can take
+    // (in range, not inside the body), may well be right: its fade starts from the live
+    // measurement, so the replacement moves it little before re-acquisition ends the flag;
+    // the same for its children that are low only under it.
     const bool plausible = out_.labels.range_of_motion[ju] <= config().confidence.range_enter_rad &&
                            out_.labels.interference[ju] <= config().confidence.interference_enter_m;
-    doubtful_[ju] = valid_[ju] && !own_[ju] &&
-                    ((out_.labels.abrupt[ju] && plausible) ||
-                     (p >= 0 && out_.labels.decided_by[ju] == Cue::hierarchy && doubtful_[static_cast<std::size_t>(p)]));
+    doubtful_[ju] = valid_[ju] && !own_[ju] && ((out_.labels.abrupt[ju] && plausible) || low_under(j, doubtful_));
   }
+  in.seen_late = &seen_late_;
+  in.onset_rotations = &smoothed_;
   in.doubtful = &doubtful_;
   out_.candidate_used = integrator_.integrate(in, out_.pose, out_.replacement_weight);
   for (int j = 0; j < joint_count_; ++j) out_.replaced[static_cast<std::size_t>(j)] = out_.replacement_weight[static_cast<std::size_t>(j)] > 0.f;
