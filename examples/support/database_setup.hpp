@@ -68,10 +68,7 @@ inline std::vector<posegraft::Motion> load_motions_for(const posegraft::Skeleton
   for (const std::string& f : files) {
     try {
       posegraft::io::BvhFile clip = posegraft::io::read_bvh(f);
-      // a converted file's T-pose and blend are no motion anyone performed
-      const int conversion = posegraft::conversion_frames(clip.motion);
-      if (conversion > 0 && conversion < clip.motion.frame_count())
-        clip.motion.frames.erase(clip.motion.frames.begin(), clip.motion.frames.begin() + conversion);
+      posegraft::drop_conversion_frames(clip.motion);  // a converter's T-pose and blend: no motion anyone performed
       if (same_skeleton(clip.motion.skeleton, target)) {
         motions.push_back(std::move(clip.motion));
         continue;
@@ -98,12 +95,14 @@ inline std::vector<posegraft::Motion> load_motions_for(const posegraft::Skeleton
 inline posegraft::LimitTable limits_for(const posegraft::Skeleton& skeleton, const std::vector<posegraft::Motion>& motions) {
   posegraft::LearnOptions options;
   options.widen_only = true;
+  const posegraft::LimitTable defaults = posegraft::LimitTable::defaults_for(skeleton);
+  // copies only when some motion still has them (load_motions_for's have not)
+  bool any = false;
+  for (const posegraft::Motion& m : motions) any = any || posegraft::conversion_frames(m) > 0;
+  if (!any) return posegraft::LimitTable::learn(skeleton, motions, defaults, options);
   std::vector<posegraft::Motion> performed = motions;
-  for (posegraft::Motion& m : performed) {
-    const int conversion = posegraft::conversion_frames(m);
-    if (conversion > 0 && conversion < m.frame_count()) m.frames.erase(m.frames.begin(), m.frames.begin() + conversion);
-  }
-  return posegraft::LimitTable::learn(skeleton, performed, posegraft::LimitTable::defaults_for(skeleton), options);
+  for (posegraft::Motion& m : performed) posegraft::drop_conversion_frames(m);
+  return posegraft::LimitTable::learn(skeleton, performed, defaults, options);
 }
 
 }  // namespace posegraft_examples

@@ -72,8 +72,8 @@ inline Pose sample_motion(const Motion& motion, double t_s) {
 /// rotation: a T-pose) and the blend out of it, the frames of the first 0.1 s reached by a
 /// step of more than 5 degrees that is more than half the largest step so far (an ease
 /// from the rest pose into the motion). The CMU conversion (../shared/data/mocap/cmu)
-/// starts every clip so: frame 0 a T-pose, frames 1-4 easing out in steps of about 24, 24,
-/// 20, 14 degrees at 120 fps, then steps of a few degrees. 0 when frame 0 is no rest pose.
+/// starts every clip so: frame 0 a T-pose, then a short ease into the motion (what is found
+/// on the shared clips: docs/pipeline.md). 0 when frame 0 is no rest pose.
 /// Keep such frames out of databases, limit learning and a stream's state: they read as a
 /// body that flies from a T-pose into the motion.
 inline int conversion_frames(const Motion& motion) {
@@ -99,6 +99,13 @@ inline int conversion_frames(const Motion& motion) {
     peak = std::max(peak, step);
   }
   return first_motion;
+}
+
+/// `motion` without its leading conversion_frames (setup; a motion that is nothing else
+/// keeps them, so it is never left empty).
+inline void drop_conversion_frames(Motion& motion) {
+  const int conversion = conversion_frames(motion);
+  if (conversion > 0 && conversion < motion.frame_count()) motion.frames.erase(motion.frames.begin(), motion.frames.begin() + conversion);
 }
 
 /// The motion resampled to `frame_rate_hz` (e.g. 120 fps CMU capture to a 30 fps
