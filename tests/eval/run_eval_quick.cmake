@@ -95,34 +95,30 @@ if(NOT stripped_a STREQUAL stripped_b)
   message(FATAL_ERROR "report.md (without timings) differs between two runs")
 endif()
 
+# One more --quick run without the Kinect part, `args` added; its report must contain
+# `text`; sets `numbers_out` to its numbers.tsv.
+function(run_variant name text numbers_out)
+  execute_process(
+    COMMAND ${EVAL} --quick --quiet --no-kinect ${ARGN} --data ${DATA}/cmu --out ${WORK}/${name}
+    RESULT_VARIABLE rc ERROR_VARIABLE err OUTPUT_VARIABLE out)
+  if(NOT rc EQUAL 0)
+    message(FATAL_ERROR "posegraft-eval --quick ${ARGN} failed with ${rc}:\n${err}${out}")
+  endif()
+  file(READ ${WORK}/${name}/report.md report_variant)
+  string(FIND "${report_variant}" "${text}" pos)
+  if(pos EQUAL -1)
+    message(FATAL_ERROR "posegraft-eval --quick ${ARGN}: report.md lacks '${text}'")
+  endif()
+  file(READ ${WORK}/${name}/numbers.tsv numbers)
+  set(${numbers_out} "${numbers}" PARENT_SCOPE)
+endfunction()
+
 # Another rate and long faults: the do-no-harm figures at 120 Hz with faults of 3-5 s.
-execute_process(
-  COMMAND ${EVAL} --quick --quiet --no-kinect --rate 120 --min-duration 3 --max-duration 5 --data ${DATA}/cmu --out ${WORK}/rate120
-  RESULT_VARIABLE rc ERROR_VARIABLE err OUTPUT_VARIABLE out)
-if(NOT rc EQUAL 0)
-  message(FATAL_ERROR "posegraft-eval --quick --rate 120 failed with ${rc}:\n${err}${out}")
-endif()
-file(READ ${WORK}/rate120/report.md report120)
-string(FIND "${report120}" "## Do no harm (posegraft, at 120 Hz)" pos)
-if(pos EQUAL -1)
-  message(FATAL_ERROR "the 120 Hz report lacks its do-no-harm section")
-endif()
-file(READ ${WORK}/rate120/numbers.tsv numbers120)
+run_variant(rate120 "## Do no harm (posegraft, at 120 Hz)" numbers120 --rate 120 --min-duration 3 --max-duration 5)
 check_numbers("--quick --rate 120" "${numbers120}" faulty_frames robust.clean_mean_mm robust.release_p95_s robust.release_events)
 
 # Oracle labels: every corrupted joint marked missing, the replacement judged alone.
-execute_process(
-  COMMAND ${EVAL} --quick --quiet --no-kinect --oracle-labels --data ${DATA}/cmu --out ${WORK}/oracle
-  RESULT_VARIABLE rc ERROR_VARIABLE err OUTPUT_VARIABLE out)
-if(NOT rc EQUAL 0)
-  message(FATAL_ERROR "posegraft-eval --quick --oracle-labels failed with ${rc}:\n${err}${out}")
-endif()
-file(READ ${WORK}/oracle/report.md report_oracle)
-string(FIND "${report_oracle}" "Oracle labels (`--oracle-labels`)" pos)
-if(pos EQUAL -1)
-  message(FATAL_ERROR "the --oracle-labels report does not say so")
-endif()
-file(READ ${WORK}/oracle/numbers.tsv numbers_oracle)
+run_variant(oracle "Oracle labels (`--oracle-labels`)" numbers_oracle --oracle-labels)
 check_numbers("--quick --oracle-labels" "${numbers_oracle}" faulty_frames ours.faulty_mm hold_last.faulty_mm)
 # perfect detection: every corrupted joint-frame flagged (missing)
 string(REGEX MATCH "(^|\n)ours.recall_pct\t([^\n]*)" m "${numbers_oracle}")
