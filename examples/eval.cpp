@@ -34,7 +34,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <numeric>
 #include <memory>
@@ -1309,15 +1308,7 @@ class Numbers {
 double ratio(double a, long long n) { return n > 0 ? a / static_cast<double>(n) : NAN; }
 double share(long long a, long long n) { return n > 0 ? 100.0 * static_cast<double>(a) / static_cast<double>(n) : NAN; }
 
-void write_file(const fs::path& path, const std::string& text) {
-  const fs::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary);
-    out << text;
-    if (!out) throw Error(path.string(), 0, "cannot write");
-  }
-  fs::rename(tmp, path);
-}
+void write_file(const fs::path& path, const std::string& text) { io::write_text_file_atomic(path.string(), text); }
 
 std::string type_name(int k) { return eval::to_string(static_cast<eval::FaultType>(k)); }
 
