@@ -18,6 +18,7 @@
 #include <posegraft/adapters/positions_to_rotations.hpp>
 #include <posegraft/eval/fault_injector.hpp>
 #include <posegraft/io/kinect2_csv.hpp>
+#include <posegraft/offline.hpp>
 #include <posegraft/pipeline.hpp>
 
 #include "support/database_setup.hpp"
@@ -243,7 +244,10 @@ enum Method : int {
   kHolt,
   kOneEuro,
   kNearest,
+  kInterp,
+  kInterpCubic,
   kOurs,
+  kOursOffline,
   kOursBeta0,
   kOursNoHistory,
   kOursLearned,
@@ -268,7 +272,10 @@ constexpr std::array<MethodInfo, kMethodCount> kMethods = {{
     {"holt", "Kinect SDK Holt filter", "#ff7f0e", false},
     {"one_euro", "One Euro filter", "#9467bd", false},
     {"nearest_pose", "full-pose nearest neighbour", "#8c564b", false},
+    {"interp_slerp", "two-sided slerp (offline)", "#7b4173", false},
+    {"interp_cubic", "two-sided cubic (offline)", "#a55194", false},
     {"ours", "posegraft", "#2ca02c", true},
+    {"ours_offline", "posegraft offline (both sides, OfflineRepair)", "#637939", false},
     {"ours_beta0", "posegraft, beta = 0", "#17becf", true},
     {"ours_no_history", "posegraft, database only (no stream history)", "#c49c94", true},
     {"ours_learned", "posegraft, limits learned from the database", "#ffbb78", true},
@@ -280,7 +287,7 @@ constexpr std::array<MethodInfo, kMethodCount> kMethods = {{
 }};
 
 /// The methods drawn in the bar chart and compared in the acceptance check.
-constexpr std::array<int, 8> kMainMethods = {kRaw, kHoldLast, kHolt, kOneEuro, kNearest, kOurs, kOursBeta0, kOursNoHistory};
+constexpr std::array<int, 11> kMainMethods = {kRaw, kHoldLast, kHolt, kOneEuro, kNearest, kInterp, kInterpCubic, kOurs, kOursOffline, kOursBeta0, kOursNoHistory};
 /// Methods whose error over time is plotted.
 constexpr std::array<int, 5> kPlotMethods = {kRaw, kHoldLast, kHolt, kOneEuro, kOurs};
 
@@ -379,11 +386,23 @@ struct SubjectSums {
   long long faulty_n = 0, clean_n = 0;
 };
 
+/// Gap-length buckets of a faulty frame: the duration of the fault event it lies in.
+constexpr int kGapBuckets = 4;
+constexpr std::array<double, kGapBuckets> kGapBucketEnd_s = {0.3, 1.0, 3.0, 10.0};
+constexpr std::array<const char*, kGapBuckets> kGapBucketName = {"le_0.3s", "0.3_1s", "1_3s", "3_10s"};
+int gap_bucket(double duration_s) {
+  for (int b = 0; b < kGapBuckets; ++b)
+    if (duration_s <= kGapBucketEnd_s[static_cast<std::size_t>(b)] + 1e-9) return b;
+  return kGapBuckets - 1;
+}
+
 struct MethodStats {
   double faulty_sum = 0, clean_sum = 0;
   long long faulty_n = 0, clean_n = 0;
   std::array<double, kTypes> type_sum{};
   std::array<long long, kTypes> type_n{};
+  std::array<double, kGapBuckets> gap_sum{};
+  std::array<long long, kGapBuckets> gap_n{};
   double angle_sum = 0;
   long long angle_n = 0;
   std::array<double, kTypes> angle_type_sum{};
@@ -479,6 +498,7 @@ struct ClipTruth {
   std::vector<char> faulty;
   std::vector<int> type;        // fault type of a faulty frame's corrupted joints, -1 clean
   std::vector<int> event_type;  // type of the event the frame lies in, -1 none
+  std::vector<int> gap_bucket;  // gap-length bucket of the event the frame lies in, -1 none
 };
 
 ClipTruth make_truth(const Context& cx, const Motion& truth, const eval::FaultedSequence& input) {
@@ -490,6 +510,7 @@ ClipTruth make_truth(const Context& cx, const Motion& truth, const eval::Faulted
   ct.faulty.assign(T, 0);
   ct.type.assign(T, -1);
   ct.event_type.assign(T, -1);
+  ct.gap_bucket.assign(T, -1);
   for (std::size_t t = 0; t < T; ++t) {
     ct.pose[t] = &truth.frames[static_cast<std::size_t>(input.truth_frame[t])];
     fk_rooted(cx.skeleton, *ct.pose[t], ct.global[t]);
@@ -500,8 +521,18 @@ ClipTruth make_truth(const Context& cx, const Motion& truth, const eval::Faulted
       if (input.fault_of[t][ju] >= 0) ct.type[t] = input.fault_of[t][ju];
     }
   }
-  for (const eval::FaultEvent& e : input.events)
-    for (int f = e.first_frame; f >= 0 && f < e.first_frame + e.frame_count; ++f) ct.event_type[static_cast<std::size_t>(f)] = static_cast<int>(e.type);
+  for (const eval::FaultEvent& e : input.events) {
+    if (e.frame_count <= 0 || e.first_frame < 0) continue;
+    const std::size_t first = static_cast<std::size_t>(e.first_frame);
+    const std::size_t last = std::min(T - 1, first + static_cast<std::size_t>(e.frame_count) - 1);
+    // duration: first to last frame, plus one step (a one-frame event lasts one frame time)
+    const double step = T > 1 ? (input.frames[T - 1].time_s - input.frames[0].time_s) / static_cast<double>(T - 1) : 1.0 / 30.0;
+    const int bucket = gap_bucket(input.frames[last].time_s - input.frames[first].time_s + step);
+    for (std::size_t f = first; f <= last; ++f) {
+      ct.event_type[f] = static_cast<int>(e.type);
+      ct.gap_bucket[f] = bucket;
+    }
+  }
   return ct;
 }
 
@@ -528,6 +559,10 @@ double score_frame(const Context& cx, const ClipTruth& ct, std::size_t t, const 
     if (ct.type[t] >= 0) {
       ms.type_sum[static_cast<std::size_t>(ct.type[t])] += err;
       ++ms.type_n[static_cast<std::size_t>(ct.type[t])];
+    }
+    if (ct.gap_bucket[t] >= 0) {
+      ms.gap_sum[static_cast<std::size_t>(ct.gap_bucket[t])] += err;
+      ++ms.gap_n[static_cast<std::size_t>(ct.gap_bucket[t])];
     }
   } else {
     ms.clean_sum += err;
@@ -931,6 +966,20 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
         const bool keep_series = std::find(kPlotMethods.begin(), kPlotMethods.end(), m) != kPlotMethods.end();
         std::vector<double>& series = rec.error_mm[mu];
         ev::HoldLastTracked hold;
+        std::vector<Pose> interpolated;
+        if (m == kInterp || m == kInterpCubic)
+          interpolated = ev::interpolate_untracked(input.frames, m == kInterp ? ev::Interpolation::slerp : ev::Interpolation::cubic);
+        if (m == kOursOffline) {  // the live repair of the whole clip, then both sides
+          Pipeline<>& live = *pipelines[kOurs];
+          live.reset();
+          OfflineRepair offline(s.joint_count());
+          for (const Frame& f : input.frames) {
+            const PipelineOutput& lo = live.process(f);
+            offline.add(f, lo);
+          }
+          interpolated = offline.finish(live);
+          live.reset();
+        }
         ev::PositionFilter<ev::HoltFilter> holt(s, o.holt);
         ev::PositionFilter<ev::OneEuroFilter> one_euro(s, o.one_euro);
         nearest.reset();
@@ -947,6 +996,9 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
             case kHolt: holt.process(frame, g); out_pose = nullptr; break;
             case kOneEuro: one_euro.process(frame, g); out_pose = nullptr; break;
             case kNearest: nearest.process(frame, pose); break;
+            case kInterp:
+            case kInterpCubic:
+            case kOursOffline: out_pose = &interpolated[t]; break;
             default:
               out = &pipeline->process(frame);
               out_pose = &out->pose;
@@ -1466,6 +1518,25 @@ Report write_report(const Options& o, const Context& cx, const Results& r, const
     for (int k = 0; k < kTypes; ++k)
       md << " " << N(std::string(kMethods[static_cast<std::size_t>(m)].key) + ".type_mm." + type_name(k),
                      1000.0 * ratio(s.type_sum[static_cast<std::size_t>(k)], s.type_n[static_cast<std::size_t>(k)]), 1)
+         << " |";
+    md << "\n";
+  }
+  md << "\n## Error per gap length\n\n";
+  md << "Mean position error (mm) over the faulty frames of the fault events lasting up to 0.3 s, 0.3-1 s, 1-3 s and "
+        "3-10 s (an event's first to last frame plus one step). The two-sided methods are offline: they see the frames after "
+        "each gap.\n\n| method |";
+  for (int b = 0; b < kGapBuckets; ++b) md << " " << kGapBucketName[static_cast<std::size_t>(b)] << " |";
+  md << "\n|---|";
+  for (int b = 0; b < kGapBuckets; ++b) md << "---:|";
+  md << "\n| faulty frames |";
+  for (int b = 0; b < kGapBuckets; ++b) md << " " << N.count(std::string("gap_frames.") + kGapBucketName[static_cast<std::size_t>(b)], M[kRaw].gap_n[static_cast<std::size_t>(b)]) << " |";
+  md << "\n";
+  for (int m : kMainMethods) {
+    const MethodStats& s = M[static_cast<std::size_t>(m)];
+    md << "| " << kMethods[static_cast<std::size_t>(m)].name << " |";
+    for (int b = 0; b < kGapBuckets; ++b)
+      md << " " << N(std::string(kMethods[static_cast<std::size_t>(m)].key) + ".gap_mm." + kGapBucketName[static_cast<std::size_t>(b)],
+                     1000.0 * ratio(s.gap_sum[static_cast<std::size_t>(b)], s.gap_n[static_cast<std::size_t>(b)]), 1)
          << " |";
     md << "\n";
   }

@@ -7,6 +7,7 @@
 // docs/pipeline.md#posegraft-repair for the contract (inputs, outputs, exit codes).
 #include <posegraft/posegraft.hpp>
 #include <posegraft/io/states_csv.hpp>
+#include <posegraft/offline.hpp>
 #include <posegraft/pipeline.hpp>
 
 #include "support/database_setup.hpp"
@@ -35,7 +36,7 @@ const char* const kUsage =
     "                        [--history-frames N] [--history-top-k K] [--history-separation FRAMES]\n"
     "                        [--noisy-history-weight W] [--no-undo-leg-swap] [--no-knee-bend-test]\n"
     "                        [--no-elbow-bend-test]\n"
-    "                        [--no-mirror] [--floor] [--html PLAYER.html] [--quiet] [--help] [--version]\n";
+    "                        [--no-mirror] [--floor] [--offline] [--html PLAYER.html] [--quiet] [--help] [--version]\n";
 
 struct Options {
   std::string database, input, states, output, labels, limits, html;
@@ -58,6 +59,7 @@ struct Options {
   bool knee_bend_test = PipelineConfig{}.knee_bend_test;
   bool elbow_bend_test = PipelineConfig{}.elbow_bend_test;
   bool quiet = false;
+  bool offline = false;  // repair each fault from both sides (OfflineRepair)
   bool floor = false;
 };
 
@@ -128,6 +130,7 @@ Options parse_options(int argc, char** argv) {
     else if (a == "--no-mirror") o.mirror = false;
     else if (a == "--no-undo-leg-swap") o.undo_leg_swap = false;
     else if (a == "--floor") o.floor = true;
+    else if (a == "--offline") o.offline = true;
     else if (a == "--no-knee-bend-test") o.knee_bend_test = false;
     else if (a == "--no-elbow-bend-test") o.elbow_bend_test = false;
     else if (a == "--quiet") o.quiet = true;
@@ -327,6 +330,7 @@ int run(const Options& o) {
   // person: they pass through unchanged, every joint labelled missing (nothing of the
   // person was measured), and never reach the pipeline, whose stream starts after them.
   const auto passed = static_cast<std::size_t>(conversion_frames(motion));
+  OfflineRepair offline(skeleton.joint_count());  // --offline: the live repair, then both sides
   PipelineOutput through;
   through.labels.joint_count = skeleton.joint_count();
   through.labels.label.fill(Label::missing);
@@ -360,6 +364,7 @@ int run(const Options& o) {
     searches_cut += !out.search_complete;
     from_history += out.from_history;
     if (!o.html.empty()) record.add(frame, out);
+    if (o.offline) offline.add(frame, out);
     Pose pose = out.pose;
     pose.root_translation_m = motion.frames[f].root_translation_m;  // root translation kept
     repaired.frames.push_back(pose);
@@ -368,6 +373,19 @@ int run(const Options& o) {
       labels[f][ju] = to_string(out.labels.label[ju]);
       if (out.labels.label[ju] != Label::confident) ++flagged_by_cue[static_cast<std::size_t>(out.labels.decided_by[ju])];
       if (out.replaced[ju]) ++replaced_joint_frames;
+    }
+  }
+
+  // --offline: every fault of every joint repaired again from both sides of it (the frames
+  // after it too); the labels stay the live pass's.
+  if (o.offline) {
+    const std::vector<Pose> both_sides = offline.finish(pipeline);
+    for (std::size_t i = 0; i < both_sides.size(); ++i) {
+      Pose& p = repaired.frames[passed + i];
+      const glm::vec3 root = p.root_translation_m;
+      p = both_sides[i];
+      p.root_translation_m = root;
+      if (!o.html.empty()) record.output[passed + i].local_rotations = p.local_rotations;
     }
   }
 
@@ -430,6 +448,7 @@ int run(const Options& o) {
     if (o.history_frames > 0) std::printf("; frames replaced from the stream's own history %lld", from_history);
     if (passed > 0) std::printf("; leading conversion frames (T-pose and blend) passed through unrepaired %zu", passed);
     if (o.floor) std::printf("; --floor moved the output up by %.3f m", floor_shift_m);
+    if (o.offline) std::printf("; --offline: faults repaired from both sides");
     std::printf("\n");
     if (kinect) print_plausibility(skeleton, sensor.frames, motion, repaired, pipeline.confidence());
   }

@@ -53,6 +53,10 @@ if(TARGET posegraft-repair)
     add_test(NAME repair_check_${rate}hz COMMAND posegraft-repair-check --repair $<TARGET_FILE:posegraft-repair>
       --data ${POSEGRAFT_SAMPLE_DATA_DIR}/cmu --clip 13_26 --rate ${rate} --work ${CMAKE_CURRENT_BINARY_DIR}/repair_check_${rate} --check)
   endforeach()
+  # the same through --offline (faults repaired from both sides)
+  add_test(NAME repair_check_offline_60hz COMMAND posegraft-repair-check --repair $<TARGET_FILE:posegraft-repair>
+    --data ${POSEGRAFT_SAMPLE_DATA_DIR}/cmu --clip 13_26 --rate 60 --work ${CMAKE_CURRENT_BINARY_DIR}/repair_check_offline_60
+    --repair-option --offline --check)
 endif()
 add_test(NAME confidence_sweep_bad_setting COMMAND posegraft-confidence-sweep frozen_s many)
 set_tests_properties(confidence_sweep_bad_setting PROPERTIES WILL_FAIL TRUE)

@@ -451,6 +451,36 @@ TEST_CASE("posegraft-repair uses the sensor states and completes missing joints"
   CHECK(mean_error_mm(in.motion.skeleton, rep.motion, in.motion, 210 + 2 * back, in.motion.frame_count()) < 0.5);
 }
 
+TEST_CASE("posegraft-repair --offline repairs a gap from both sides; labels and trusted frames as live", "[cli]") {
+  Workspace w;
+  const io::BvhFile in = io::read_bvh(w.input.string());
+  std::string states = "frame,joint,state\n";
+  for (int f = 100; f < 160; ++f) states += std::to_string(f) + ",lForeArm,missing\n";
+  const fs::path states_path = w.dir / "states.csv";
+  w.write(states_path, states);
+  const std::string args = w.base() + " --states \"" + states_path.string() + "\"";
+  const fs::path live_out = w.dir / "live.bvh", live_labels = w.dir / "live.csv";
+  const fs::path off_out = w.dir / "offline.bvh", off_labels = w.dir / "offline.csv";
+  const Run live = w.run(args + " --output \"" + live_out.string() + "\" --labels \"" + live_labels.string() + "\"");
+  const Run off = w.run(args + " --output \"" + off_out.string() + "\" --labels \"" + off_labels.string() + "\" --offline");
+  INFO(live.err << off.err);
+  REQUIRE(live.exit_code == 0);
+  REQUIRE(off.exit_code == 0);
+  CHECK_THAT(off.out, Catch::Contains("--offline"));
+  CHECK(slurp(off_labels) == slurp(live_labels));  // the labels are the live pass's
+  const Motion a = io::read_bvh(live_out.string()).motion, b = io::read_bvh(off_out.string()).motion;
+  REQUIRE(b.frame_count() == in.motion.frame_count());
+  const Skeleton& s = in.motion.skeleton;
+  // the gap and the fade back after it (the elbow and, under it, the hand; the input is
+  // the truth, its elbow only reported missing) come closer to the truth from both sides
+  const double live_gap = mean_error_mm(s, a, in.motion, 100, 175), off_gap = mean_error_mm(s, b, in.motion, 100, 175);
+  INFO("gap and fade back: live " << live_gap << " mm, offline " << off_gap << " mm");
+  CHECK(off_gap < live_gap);
+  // after the gap the offline output is the measurement again at once (no fade back)
+  CHECK(mean_error_mm(s, b, in.motion, 175, in.motion.frame_count()) < 0.01);
+  CHECK(mean_error_mm(s, b, in.motion, 160, 175) < mean_error_mm(s, a, in.motion, 160, 175));
+}
+
 TEST_CASE("posegraft-repair: a Kinect v2 CSV given without its format gets the option that reads it", "[cli]") {
   Workspace w;
   const fs::path csv = w.dir / "recording.csv", out = w.dir / "out.bvh";

@@ -19,6 +19,12 @@
 //                       animated with human motion data": the avatar only ever shows
 //                       database poses). Eq. 1 with beta = 0, solved exactly by the
 //                       library's ReplacementSolver, then every joint from the sample.
+//   interpolate_untracked  OFFLINE (sees the whole recording): every run of frames in which
+//                       a joint is not tracked is filled from the tracked frames on both
+//                       sides, by slerp (the in-betweening baseline of Harvey et al. 2020,
+//                       LaFAN1) or by a cubic Hermite curve in the tangent space at the gap's
+//                       start, with end slopes from the tracked neighbours (as a cubic marker
+//                       gap fill does). A gap at the clip's start or end holds its one side.
 //
 // Position baselines work on root-relative positions: FK with the root translation set
 // to zero, because the evaluation's error metric leaves the root translation out (it is
@@ -28,6 +34,7 @@
 #pragma once
 
 #include <posegraft/detail/math.hpp>
+#include <posegraft/limit_table.hpp>
 #include <posegraft/pose.hpp>
 #include <posegraft/pose_database.hpp>
 #include <posegraft/replacement_solver.hpp>
@@ -37,6 +44,7 @@
 
 #include <array>
 #include <cmath>
+#include <vector>
 
 namespace posegraft_examples::eval {
 
@@ -281,5 +289,62 @@ class NearestPose {
   bool have_previous_ = false;
   glm::quat heading_ = posegraft::math::identity();
 };
+
+
+enum class Interpolation { slerp, cubic };
+
+/// The whole input with every untracked joint-frame filled from both sides (see above).
+inline std::vector<posegraft::Pose> interpolate_untracked(const std::vector<posegraft::Frame>& frames,
+                                                          Interpolation kind = Interpolation::slerp) {
+  using posegraft::JointState;
+  std::vector<posegraft::Pose> out;
+  out.reserve(frames.size());
+  for (const posegraft::Frame& f : frames) out.push_back(f.pose);
+  const long long T = static_cast<long long>(frames.size());
+  if (T == 0) return out;
+  const int n = frames.front().joint_count();
+  auto tracked = [&](long long t, int j) {
+    return t >= 0 && t < T && frames[static_cast<std::size_t>(t)].state[static_cast<std::size_t>(j)] == JointState::tracked;
+  };
+  auto rot = [&](long long t, int j) -> const glm::quat& { return frames[static_cast<std::size_t>(t)].pose.local_rotations[static_cast<std::size_t>(j)]; };
+  auto time = [&](long long t) { return frames[static_cast<std::size_t>(t)].time_s; };
+  for (int j = 0; j < n; ++j) {
+    const auto ju = static_cast<std::size_t>(j);
+    long long t = 0;
+    while (t < T) {
+      if (tracked(t, j)) { ++t; continue; }
+      const long long a = t - 1;  // last tracked before the gap (-1: none)
+      long long b = t;
+      while (b < T && !tracked(b, j)) ++b;  // first tracked after (T: none)
+      for (long long g = t; g < b; ++g) {
+        glm::quat& q = out[static_cast<std::size_t>(g)].local_rotations[ju];
+        if (a < 0 && b >= T) break;  // never tracked: the input as it is
+        if (a < 0) { q = rot(b, j); continue; }
+        if (b >= T) { q = rot(a, j); continue; }
+        const double span = time(b) - time(a);
+        const float u = span > 0 ? static_cast<float>((time(g) - time(a)) / span) : 0.f;
+        if (kind == Interpolation::slerp) {
+          q = posegraft::math::slerp(rot(a, j), rot(b, j), u);
+          continue;
+        }
+        // cubic Hermite of the rotation vector relative to q_a; slopes (per unit u) from the
+        // tracked neighbours a-1 and b+1, zero where a side has none
+        const glm::quat qa = rot(a, j);
+        const glm::quat inv = glm::inverse(qa);
+        const glm::vec3 p1 = posegraft::detail_limits::rotation_vector(inv * rot(b, j));
+        glm::vec3 m0(0.f), m1(0.f);
+        if (tracked(a - 1, j) && time(a) > time(a - 1))
+          m0 = -posegraft::detail_limits::rotation_vector(inv * rot(a - 1, j)) * static_cast<float>(span / (time(a) - time(a - 1)));
+        if (tracked(b + 1, j) && time(b + 1) > time(b))
+          m1 = (posegraft::detail_limits::rotation_vector(inv * rot(b + 1, j)) - p1) * static_cast<float>(span / (time(b + 1) - time(b)));
+        const float u2 = u * u, u3 = u2 * u;
+        const glm::vec3 v = (-2.f * u3 + 3.f * u2) * p1 + (u3 - 2.f * u2 + u) * m0 + (u3 - u2) * m1;
+        q = posegraft::math::normalize_or_identity(qa * posegraft::detail_limits::from_rotation_vector(v));
+      }
+      t = b;
+    }
+  }
+  return out;
+}
 
 }  // namespace posegraft_examples::eval

@@ -205,6 +205,9 @@ struct PipelineOutput {
   std::array<bool, kMaxJoints> replaced;
   /// Share of the replacement in the joint's output rotation, 0..1.
   std::array<float, kMaxJoints> replacement_weight;
+  /// The joint's replacement is its own measurement repaired (a noisy joint low-passed, a
+  /// flip turned back, swapped legs exchanged back), not the database's or the history's.
+  std::array<bool, kMaxJoints> own_estimate;
   /// Eq. 1 matches of this frame that were blended (ascending cost; at most top_k, apart
   /// in time: PipelineConfig::match_separation_samples); matches[0] is q-hat.
   int match_count = 0;
@@ -724,7 +727,11 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   in.onset_rotations = &smoothed_;
   in.doubtful = &doubtful_;
   out_.candidate_used = integrator_.integrate(in, out_.pose, out_.replacement_weight);
-  for (int j = 0; j < joint_count_; ++j) out_.replaced[static_cast<std::size_t>(j)] = out_.replacement_weight[static_cast<std::size_t>(j)] > 0.f;
+  for (int j = 0; j < joint_count_; ++j) {
+    const auto ju = static_cast<std::size_t>(j);
+    out_.replaced[ju] = out_.replacement_weight[ju] > 0.f;
+    out_.own_estimate[ju] = replace_[ju] && own_[ju];
+  }
   out_.match_count = result_.match_count;
   out_.matches = result_.matches;
   out_.search_complete = result_.complete;

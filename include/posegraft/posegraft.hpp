@@ -40,6 +40,7 @@
 // Stage 3: integration, and the whole pipeline
 #include "posegraft/integrator.hpp"
 #include "posegraft/pipeline.hpp"
+#include "posegraft/offline.hpp"  // recordings: both sides of every fault
 
 // Evaluation support (fault models with ground truth)
 #include "posegraft/eval/fault_injector.hpp"

@@ -28,10 +28,11 @@ namespace {
 
 const char* const kUsage =
     "usage: posegraft-repair-check --repair PATH --data DIR --clip NAME --work DIR [--rate HZ] [--seed N]\n"
-    "                              [--max-duration S] [--check]\n";
+    "                              [--max-duration S] [--repair-option OPT]... [--check]\n";
 
 struct Options {
   std::string repair, data, clip, work;
+  std::string extra;  // --repair-option OPT (repeatable): passed on to posegraft-repair
   double rate_hz = 30.0, max_duration_s = 2.0;
   unsigned long long seed = 7;
   bool check = false;
@@ -71,7 +72,7 @@ int run(const Options& o) {
       }
   }
   const std::string command = "\"" + o.repair + "\" --database \"" + db.string() + "\" --input \"" + (work / "in.bvh").string() +
-                              "\" --states \"" + (work / "states.csv").string() + "\" --output \"" + (work / "out.bvh").string() + "\" --quiet";
+                              "\" --states \"" + (work / "states.csv").string() + "\" --output \"" + (work / "out.bvh").string() + "\" --quiet" + o.extra;
   if (std::system(command.c_str()) != 0) throw Error(o.repair, 0, "posegraft-repair failed");
   const Motion out = io::read_bvh((work / "out.bvh").string()).motion;
   if (out.frame_count() != faulty.frame_count()) throw Error((work / "out.bvh").string(), 0, "frame count differs from the input's");
@@ -123,6 +124,7 @@ int main(int argc, char** argv) {
     else if (a == "--seed") o.seed = std::strtoull(value().c_str(), nullptr, 10);
     else if (a == "--max-duration") o.max_duration_s = std::atof(value().c_str());
     else if (a == "--check") o.check = true;
+    else if (a == "--repair-option") o.extra += " " + value();
     else {
       std::fprintf(stderr, "posegraft-repair-check: unknown option '%s'\n%s", a.c_str(), kUsage);
       return 2;
