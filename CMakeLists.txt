@@ -11,6 +11,9 @@ option(POSEGRAFT_BUILD_TESTS "Build posegraft's tests" ${POSEGRAFT_TOP_LEVEL})
 option(POSEGRAFT_BUILD_EXAMPLES "Build posegraft's examples and tools" ${POSEGRAFT_TOP_LEVEL})
 option(POSEGRAFT_BUILD_BENCH "Build posegraft's benchmarks" ${POSEGRAFT_TOP_LEVEL})
 option(POSEGRAFT_INSTALL "Generate posegraft's install target" ON)
+# The Python module (python/, docs/python.md): off unless asked for, so that a plain
+# build needs neither pybind11 nor Python's headers.
+option(POSEGRAFT_BUILD_PYTHON "Build the posegraft Python module (pybind11, numpy)" OFF)
 
 if(POSEGRAFT_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -95,4 +98,7 @@ if(POSEGRAFT_BUILD_TESTS)
 endif()
 if(POSEGRAFT_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+if(POSEGRAFT_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()

@@ -1,0 +1,26 @@
+# The Python module's tests (included from python/CMakeLists.txt with
+# POSEGRAFT_BUILD_PYTHON=ON): run by ${Python3_EXECUTABLE} with build/python on PYTHONPATH.
+
+# The C++ Pipeline loop the tests and python/bench_repair.py compare the module with.
+add_executable(posegraft-python-reference reference_repair.cpp)
+target_link_libraries(posegraft-python-reference PRIVATE posegraft::posegraft)
+target_include_directories(posegraft-python-reference PRIVATE ${PROJECT_SOURCE_DIR}/examples)
+target_compile_options(posegraft-python-reference PRIVATE -Wall -Wextra -Wpedantic -Werror)
+
+if(POSEGRAFT_BUILD_TESTS)
+  set(posegraft_python_env
+    PYTHONPATH=${PROJECT_BINARY_DIR}/python
+    POSEGRAFT_SAMPLE_DATA_DIR=${POSEGRAFT_SAMPLE_DATA_DIR}
+    POSEGRAFT_PYTHON_REFERENCE=$<TARGET_FILE:posegraft-python-reference>
+    POSEGRAFT_PYTHON_EXAMPLES=${PROJECT_SOURCE_DIR}/python/examples
+    MPLBACKEND=Agg)
+  if(TARGET posegraft-repair)
+    list(APPEND posegraft_python_env POSEGRAFT_REPAIR=$<TARGET_FILE:posegraft-repair>)
+  endif()
+  foreach(name module)
+    add_test(NAME python_${name} COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_${name}.py -v)
+    set_tests_properties(python_${name} PROPERTIES
+      ENVIRONMENT "${posegraft_python_env}"
+      WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  endforeach()
+endif()
