@@ -17,7 +17,7 @@ if(POSEGRAFT_BUILD_TESTS)
   if(TARGET posegraft-repair)
     list(APPEND posegraft_python_env POSEGRAFT_REPAIR=$<TARGET_FILE:posegraft-repair>)
   endif()
-  foreach(name module)
+  foreach(name module example)
     add_test(NAME python_${name} COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_${name}.py -v)
     set_tests_properties(python_${name} PROPERTIES
       ENVIRONMENT "${posegraft_python_env}"
