@@ -25,6 +25,7 @@
 #include <posegraft/posegraft.hpp>
 #include <posegraft/io/states_csv.hpp>
 
+#include "clip_loop.hpp"
 #include "support/database_setup.hpp"
 #include "support/kinect_input.hpp"
 
@@ -44,6 +45,8 @@
 
 namespace py = pybind11;
 namespace pg = posegraft;
+namespace pgpy = posegraft_python;
+using pgpy::write_quat;
 
 namespace {
 
@@ -107,35 +110,19 @@ struct FrameInputs {
   std::optional<CArray<float>> root_translation, positions, confidence;
 };
 
-/// Copies frame f of `in` into `frame` (all fields the pipeline reads). No allocation.
-void fill_frame(const FrameInputs& in, std::size_t f, int joints, double time_s, pg::Frame& frame) noexcept {
-  const auto nj = static_cast<std::size_t>(joints);
-  frame.time_s = time_s;
-  frame.pose.joint_count = joints;
-  const float* q = in.rotations.data() + f * nj * 4;
-  for (std::size_t j = 0; j < nj; ++j, q += 4) frame.pose.local_rotations[j] = pg::math::quat_wxyz(q[3], q[0], q[1], q[2]);
-  if (in.root_translation) {
-    const float* t = in.root_translation->data() + f * 3;
-    frame.pose.root_translation_m = glm::vec3(t[0], t[1], t[2]);
-  } else {
-    frame.pose.root_translation_m = glm::vec3(0.f);
-  }
-  for (std::size_t j = 0; j < nj; ++j) {
-    frame.state[j] = in.states ? static_cast<pg::JointState>(in.states->data()[f * nj + j]) : pg::JointState::tracked;
-    frame.confidence[j] = in.confidence ? in.confidence->data()[f * nj + j] : pg::kNoConfidence;
-  }
-  frame.has_positions = in.positions.has_value();
-  if (frame.has_positions) {
-    const float* p = in.positions->data() + f * nj * 3;
-    for (std::size_t j = 0; j < nj; ++j, p += 3) frame.position_m[j] = glm::vec3(p[0], p[1], p[2]);
-  }
-}
-
-void write_quat(const glm::quat& q, float* out) noexcept {
-  out[0] = q.x;
-  out[1] = q.y;
-  out[2] = q.z;
-  out[3] = q.w;
+/// The raw pointers of `in` for the loop (clip_loop.hpp).
+pgpy::ClipInputs pointers(const FrameInputs& in, py::ssize_t frames, int joints, double frame_rate_hz) {
+  pgpy::ClipInputs c;
+  c.frames = static_cast<std::size_t>(frames);
+  c.joints = joints;
+  c.rotations = in.rotations.data();
+  c.states = in.states ? in.states->data() : nullptr;
+  c.times = in.times ? in.times->data() : nullptr;
+  c.frame_rate_hz = frame_rate_hz;
+  c.root_translation = in.root_translation ? in.root_translation->data() : nullptr;
+  c.positions = in.positions ? in.positions->data() : nullptr;
+  c.confidence = in.confidence ? in.confidence->data() : nullptr;
+  return c;
 }
 
 /// A new C-contiguous array of the given shape (uninitialised).
@@ -243,8 +230,9 @@ std::vector<pg::Pose> poses_of(const pg::Skeleton& skeleton, py::handle rotation
     in.root_translation = as_array<float>(translation_object, "root_translation", {n, 3}, {"frames", ""});
   std::vector<pg::Pose> poses(static_cast<std::size_t>(n));
   pg::Frame frame(skeleton.joint_count());
+  const pgpy::ClipInputs c = pointers(in, n, skeleton.joint_count(), 30.0);
   for (std::size_t f = 0; f < poses.size(); ++f) {
-    fill_frame(in, f, skeleton.joint_count(), 0.0, frame);
+    pgpy::fill_frame(c, f, frame);
     poses[f] = frame.pose;
   }
   return poses;
@@ -348,7 +336,8 @@ class PipelineHandle {
     if (!positions.is_none()) in.positions = as_array<float>(positions, "positions", {nj, 3}, {"", ""});
     if (!confidence.is_none()) in.confidence = as_array<float>(confidence, "confidence", {nj}, {""});
     Busy busy(*this);
-    fill_frame(in, 0, nj, time_s, frame_);
+    pgpy::fill_frame(pointers(in, 1, nj, 30.0), 0, frame_);
+    frame_.time_s = time_s;
     const pg::PipelineOutput& out = pipeline_.process(frame_);
     ++frames_;
     FrameResult r;
@@ -418,15 +407,16 @@ class PipelineHandle {
     r.search_complete = new_array<bool>({n});
     r.from_history = new_array<bool>({n});
     r.legs_exchanged = new_array<bool>({n});
-    Output o{r.rotations.mutable_data(), r.root_translation.mutable_data(), r.replacement_weight.mutable_data(),
-             r.labels.mutable_data(), r.decided_by.mutable_data(), r.replaced.mutable_data(), r.search_complete.mutable_data(),
-             r.from_history.mutable_data(), r.legs_exchanged.mutable_data()};
+    const pgpy::ClipOutputs o{r.rotations.mutable_data(), r.root_translation.mutable_data(), r.replacement_weight.mutable_data(),
+                              r.labels.mutable_data(), r.decided_by.mutable_data(), r.replaced.mutable_data(),
+                              r.search_complete.mutable_data(), r.from_history.mutable_data(), r.legs_exchanged.mutable_data()};
+    const pgpy::ClipInputs c = pointers(in, n, nj, frame_rate_hz);
 
     Busy busy(*this);
     {
       py::gil_scoped_release release;  // the loop touches no Python object
       const auto t0 = std::chrono::steady_clock::now();
-      run(in, static_cast<std::size_t>(n), nj, frame_rate_hz, o);
+      pgpy::repair_clip(pipeline_, frame_, c, o);
       r.loop_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     }
     frames_ += n;
@@ -447,18 +437,6 @@ class PipelineHandle {
     PipelineHandle& handle;
   };
 
-  struct Output {
-    float* rotations;
-    float* root_translation;
-    float* replacement_weight;
-    std::uint8_t* labels;
-    std::uint8_t* decided_by;
-    bool* replaced;
-    bool* search_complete;
-    bool* from_history;
-    bool* legs_exchanged;
-  };
-
   /// `out` as the rotations' destination: a writeable C-contiguous float32 array of the
   /// input's shape, never a partial overlap of the input (the input itself is fine: frame
   /// f is read before it is written).
@@ -477,28 +455,6 @@ class PipelineHandle {
     if (a != b && a < b + bytes && b < a + bytes)
       throw py::value_error("out: overlaps the rotations partially (the same array is fine, a shifted view is not)");
     return py::reinterpret_borrow<py::array_t<float>>(out);
-  }
-
-  /// The per-frame loop: no allocation, no Python.
-  void run(const FrameInputs& in, std::size_t n, int nj, double frame_rate_hz, const Output& o) noexcept {
-    const auto nju = static_cast<std::size_t>(nj);
-    const double step_s = 1.0 / frame_rate_hz;
-    for (std::size_t f = 0; f < n; ++f) {
-      fill_frame(in, f, nj, in.times ? in.times->data()[f] : static_cast<double>(f) * step_s, frame_);
-      const pg::PipelineOutput& out = pipeline_.process(frame_);
-      float* q = o.rotations + f * nju * 4;
-      for (std::size_t j = 0; j < nju; ++j) {
-        write_quat(out.pose.local_rotations[j], q + 4 * j);
-        o.labels[f * nju + j] = static_cast<std::uint8_t>(out.labels.label[j]);
-        o.decided_by[f * nju + j] = static_cast<std::uint8_t>(out.labels.decided_by[j]);
-        o.replaced[f * nju + j] = out.replaced[j];
-        o.replacement_weight[f * nju + j] = out.replacement_weight[j];
-      }
-      for (int k = 0; k < 3; ++k) o.root_translation[f * 3 + static_cast<std::size_t>(k)] = out.pose.root_translation_m[k];
-      o.search_complete[f] = out.search_complete;
-      o.from_history[f] = out.from_history;
-      o.legs_exchanged[f] = out.legs_exchanged;
-    }
   }
 
   std::shared_ptr<const Model> model_;

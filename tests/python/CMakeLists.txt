@@ -8,6 +8,13 @@ target_include_directories(posegraft-python-reference PRIVATE ${PROJECT_SOURCE_D
 target_compile_options(posegraft-python-reference PRIVATE -Wall -Wextra -Wpedantic -Werror)
 
 if(POSEGRAFT_BUILD_TESTS)
+  # The module's loop (python/clip_loop.hpp) in C++: no allocation, the bits of process().
+  add_executable(posegraft-test-python_clip_loop test_clip_loop.cpp)
+  target_link_libraries(posegraft-test-python_clip_loop PRIVATE posegraft_catch_main)
+  target_include_directories(posegraft-test-python_clip_loop PRIVATE ${PROJECT_SOURCE_DIR}/examples)
+  target_compile_options(posegraft-test-python_clip_loop PRIVATE -Wall -Wextra -Wpedantic -Werror)
+  add_test(NAME python_clip_loop COMMAND posegraft-test-python_clip_loop)
+
   set(posegraft_python_env
     PYTHONPATH=${PROJECT_BINARY_DIR}/python
     POSEGRAFT_SAMPLE_DATA_DIR=${POSEGRAFT_SAMPLE_DATA_DIR}
