@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Time of Pipeline.repair (one whole-clip call) against the C++ loop and posegraft-repair.
 
-    PYTHONPATH=build/python python3 python/bench_repair.py [--build build] [--rounds 3] [--repeat 5] [INPUT ...]
+    PYTHONPATH=build/python python3 python/bench_repair.py [--build build] [--rounds 5] [--repeat 20] [INPUT ...]
 
 For every input (default: the CMU clip 13_26 and the four Kinect v2 recordings of
 examples/data) in the same run, on the same database (examples/data/cmu without the input, at
@@ -29,8 +29,8 @@ def parse_args():
     a = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     a.add_argument("--build", default="build", help="the build folder (its bin/ holds the C++ tools)")
     a.add_argument("--database", default=os.path.join(DATA, "cmu"))
-    a.add_argument("--rounds", type=int, default=3)
-    a.add_argument("--repeat", type=int, default=5)
+    a.add_argument("--rounds", type=int, default=5)
+    a.add_argument("--repeat", type=int, default=20)
     a.add_argument("inputs", nargs="*")
     args = a.parse_args()
     if not args.inputs:

@@ -30,4 +30,10 @@ if(POSEGRAFT_BUILD_TESTS)
       ENVIRONMENT "${posegraft_python_env}"
       WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
   endforeach()
+  if(POSEGRAFT_INSTALL)
+    add_test(NAME python_installed
+      COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/installed
+        -DPYTHON=${Python3_EXECUTABLE} -DINSTALL_DIR=${POSEGRAFT_PYTHON_INSTALL_DIR} -DVERSION=${PROJECT_VERSION}
+        -P ${CMAKE_CURRENT_SOURCE_DIR}/run_installed.cmake)
+  endif()
 endif()
