@@ -298,6 +298,8 @@ struct RepairResult {
   py::array_t<std::uint8_t> labels, decided_by;
   py::array_t<bool> replaced, search_complete, from_history, legs_exchanged;
   double loop_seconds = 0.0;
+  /// The inputs that were not read in place (another dtype, not C-contiguous, not an array).
+  std::vector<std::string> converted;
 };
 
 /// One frame's results (copies: the pipeline's output changes with the next frame).
@@ -394,6 +396,15 @@ class PipelineHandle {
     if (!confidence.is_none()) in.confidence = as_array<float>(confidence, "confidence", {n, nj}, {"frames", ""});
 
     RepairResult r;
+    auto note = [&](const char* name, py::handle given, const py::array* used) {
+      if (used && used->ptr() != given.ptr()) r.converted.emplace_back(name);
+    };
+    note("rotations", rotations, &in.rotations);
+    note("states", states, in.states ? &*in.states : nullptr);
+    note("times", times, in.times ? &*in.times : nullptr);
+    note("root_translation", root_translation, in.root_translation ? &*in.root_translation : nullptr);
+    note("positions", positions, in.positions ? &*in.positions : nullptr);
+    note("confidence", confidence, in.confidence ? &*in.confidence : nullptr);
     if (out_object.is_none()) {
       r.rotations = new_array<float>({n, nj, 4});
     } else {
@@ -834,7 +845,10 @@ PYBIND11_MODULE(posegraft, m) {
       .def_readonly("search_complete", &RepairResult::search_complete, "(frames,) bool.")
       .def_readonly("from_history", &RepairResult::from_history, "(frames,) bool.")
       .def_readonly("legs_exchanged", &RepairResult::legs_exchanged, "(frames,) bool.")
-      .def_readonly("loop_seconds", &RepairResult::loop_seconds, "Time of the C++ loop alone.");
+      .def_readonly("loop_seconds", &RepairResult::loop_seconds, "Time of the C++ loop alone.")
+      .def_readonly("converted", &RepairResult::converted,
+                    "Names of the inputs that were converted (copied) before the loop: another dtype, not\n"
+                    "C-contiguous, or not a numpy array. Empty when every input was read in place.");
 
   py::class_<PipelineHandle>(m, "Pipeline",
                              "One tracked person's per-frame state over a PipelineModel. Frames in time order;\n"

@@ -116,6 +116,13 @@ class KinectRecording(unittest.TestCase):
             expected = pg.LABEL_NAMES[self.result.labels[int(row["frame"]), names.index(row["joint"])]]
             self.assertEqual(row["label"], expected, row)
 
+    def test_inputs_are_read_in_place(self):
+        # the clip's arrays are C-contiguous of the right dtypes: nothing is copied
+        self.assertEqual(self.result.converted, [])
+        rotations = self.clip.rotations[::-1].copy()  # a fresh float32 array: still in place
+        r = pg.Pipeline(self.model).repair(rotations, times=self.clip.times)
+        self.assertEqual(r.converted, [])
+
     def test_outputs_are_written_in_place(self):
         r = self.result
         n, j = len(self.clip), self.clip.skeleton.joint_count
@@ -151,6 +158,9 @@ class KinectRecording(unittest.TestCase):
                                            positions=c.positions)
         np.testing.assert_array_equal(bits(r.rotations), bits(self.result.rotations))
         np.testing.assert_array_equal(r.labels, self.result.labels)
+        self.assertEqual(r.converted, ["rotations", "states", "root_translation"])
+        listed = pg.Pipeline(self.model).repair(self.clip.rotations.tolist(), times=list(self.clip.times))
+        self.assertEqual(listed.converted, ["rotations", "times"])
 
     def test_pipelines_of_one_model_are_independent(self):
         other = pg.read_kinect2_csv(KINECT_OTHER)
