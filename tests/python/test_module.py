@@ -9,8 +9,10 @@ import csv
 import functools
 import os
 import subprocess
+import sys
 import tempfile
 import threading
+import time
 import unittest
 
 import numpy as np
@@ -194,6 +196,45 @@ class KinectRecording(unittest.TestCase):
             t.join()
         for r in results:
             np.testing.assert_array_equal(bits(r.rotations), bits(self.result.rotations))
+
+    def test_the_gil_is_released_during_a_whole_clip_call(self):
+        # the main thread must get to run while the other thread is inside repair(): with the
+        # GIL held there, it could run only after repair() returned (a long switch interval
+        # keeps the interpreter from handing the GIL over between Python steps instead)
+        c, k = self.clip, 40
+        times = np.concatenate([c.times + i * (c.times[-1] - c.times[0] + 1 / 30) for i in range(k)])
+        rotations, states = np.tile(c.rotations, (k, 1, 1)), np.tile(c.states, (k, 1))
+        pipeline, started, span = pg.Pipeline(self.model), threading.Event(), {}
+
+        def work():
+            started.set()
+            span["start"] = time.perf_counter()
+            pipeline.repair(rotations, states, times=times)
+            span["end"] = time.perf_counter()
+
+        interval = sys.getswitchinterval()
+        sys.setswitchinterval(10.0)
+        try:
+            t = threading.Thread(target=work)
+            t.start()
+            started.wait()
+            main_ran = time.perf_counter()
+            t.join()
+        finally:
+            sys.setswitchinterval(interval)
+        self.assertLess(main_ran, span["end"])
+
+    def test_nan_and_zero_quaternions_are_labelled_not_raised(self):
+        c = self.clip
+        rotations = c.rotations.copy()
+        wrist = c.skeleton.index_of("WristLeft")
+        rotations[60:70, wrist] = np.nan
+        rotations[80:85, wrist] = 0.0
+        r = pg.Pipeline(self.model).repair(rotations, c.states, times=c.times, root_translation=c.root_translation)
+        self.assertTrue(np.isfinite(r.rotations).all())
+        self.assertTrue((r.labels[60:70, wrist] == int(pg.Label.missing)).all())
+        self.assertTrue((r.labels[80:85, wrist] != int(pg.Label.confident)).all())
+        np.testing.assert_allclose(np.linalg.norm(r.rotations, axis=2), 1.0, atol=1e-4)
 
     def test_reset_starts_a_new_stream(self):
         p = pg.Pipeline(self.model)
