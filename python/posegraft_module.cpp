@@ -139,6 +139,7 @@ struct Clip {
   pg::Skeleton skeleton;
   py::object rotations, root_translation, times, states, positions = py::none();
   double frame_rate_hz = 30.0;
+  double frame_time_s = 1.0 / 30.0;  // the file's own (frame_rate_hz = 1 / frame_time_s, rounded)
   int conversion_frames = 0;
   std::string source;
   std::shared_ptr<const pg::io::BvhLayout> bvh_layout;  // set by read_bvh: write_bvh(like=) reuses the channels
@@ -173,6 +174,7 @@ Clip read_bvh_clip(const std::string& path) {
   Clip clip;
   clip.skeleton = file.motion.skeleton;
   clip.frame_rate_hz = file.motion.frame_rate_hz();
+  clip.frame_time_s = file.motion.frame_time_s;
   clip.conversion_frames = pg::conversion_frames(file.motion);
   clip.source = path;
   std::vector<double> times(file.motion.frames.size());
@@ -201,6 +203,7 @@ Clip read_kinect2_clip(const std::string& path) {
   const double span = times.back() - times.front();
   const double frame_time_s = times.size() > 1 ? span / static_cast<double>(times.size() - 1) : 1.0 / 30.0;
   clip.frame_rate_hz = frame_time_s > 0.0 ? 1.0 / frame_time_s : 30.0;
+  clip.frame_time_s = frame_time_s > 0.0 ? frame_time_s : 1.0 / 30.0;
   set_clip_poses(clip, poses, times);
   const auto n = static_cast<py::ssize_t>(in.frames.size());
   const int nj = clip.skeleton.joint_count();
@@ -238,6 +241,43 @@ std::vector<pg::Pose> poses_of(const pg::Skeleton& skeleton, py::handle rotation
   return poses;
 }
 
+Clip make_clip(const pg::Skeleton& skeleton, py::handle rotations, py::handle root_translation, double frame_rate_hz,
+               py::handle states, py::handle times, py::handle positions, const std::string& source) {
+  if (!(frame_rate_hz > 0.0) || !std::isfinite(frame_rate_hz)) throw py::value_error("frame_rate_hz: expected a positive number");
+  const int nj = skeleton.joint_count();
+  Clip clip;
+  clip.skeleton = skeleton;
+  clip.frame_rate_hz = frame_rate_hz;
+  clip.frame_time_s = 1.0 / frame_rate_hz;
+  clip.source = source;
+  std::vector<pg::Pose> poses = poses_of(skeleton, rotations, root_translation);
+  const auto n = static_cast<py::ssize_t>(poses.size());
+  std::vector<double> t(poses.size());
+  if (!times.is_none()) {
+    const CArray<double> given = as_array<double>(times, "times", {n}, {"frames"});
+    std::copy(given.data(), given.data() + n, t.begin());
+  } else {
+    for (std::size_t f = 0; f < t.size(); ++f) t[f] = static_cast<double>(f) * (1.0 / frame_rate_hz);
+  }
+  set_clip_poses(clip, poses, t);
+  if (!states.is_none()) {
+    CArray<std::uint8_t> s = as_array<std::uint8_t>(states, "states", {n, nj}, {"frames", ""}, true);
+    check_states(s, "states");
+    clip.states = s;
+  } else {
+    auto s = new_array<std::uint8_t>({n, nj});
+    std::fill(s.mutable_data(), s.mutable_data() + s.size(), std::uint8_t{0});
+    clip.states = s;
+  }
+  if (!positions.is_none()) clip.positions = as_array<float>(positions, "positions", {n, nj, 3}, {"frames", "", ""});
+  pg::Motion m;
+  m.skeleton = skeleton;
+  m.frames = std::move(poses);
+  m.frame_time_s = 1.0 / frame_rate_hz;
+  clip.conversion_frames = pg::conversion_frames(m);
+  return clip;
+}
+
 // ---------------------------------------------------------------------------------
 // Database, model, pipeline
 // ---------------------------------------------------------------------------------
@@ -250,6 +290,18 @@ struct Database {
   pg::LimitTable limits;
   std::vector<std::string> files, skipped;
 };
+
+/// out.database and out.limits from `motions` (conversion frames already cut), as
+/// posegraft-repair builds them.
+void build_database(const pg::Skeleton& skeleton, const std::vector<pg::Motion>& motions, double frame_rate_hz, bool mirror,
+                    Database& out) {
+  pg::DatabaseOptions options;
+  options.frame_rate_hz = frame_rate_hz;
+  options.skip_leading_frames = 0;  // the conversion frames are cut by detection
+  options.mirror = mirror;
+  out.database = pg::PoseDatabase::build(skeleton, motions, options);
+  out.limits = posegraft_examples::limits_for(skeleton, motions);
+}
 
 Database database_from_folders(const std::vector<std::string>& folders, const pg::Skeleton& skeleton, double frame_rate_hz,
                                bool mirror, const std::vector<std::string>& exclude, bool skip_bad_files) {
@@ -268,13 +320,42 @@ Database database_from_folders(const std::vector<std::string>& folders, const pg
       }
     }
     if (motions.empty()) throw pg::Error(folders.front(), 0, "no usable .bvh file in the database folder(s)");
-    pg::DatabaseOptions options;
-    options.frame_rate_hz = frame_rate_hz;
-    options.skip_leading_frames = 0;  // load_motions_for cut the conversion frames
-    options.mirror = mirror;
-    out.database = pg::PoseDatabase::build(skeleton, motions, options);
-    out.limits = posegraft_examples::limits_for(skeleton, motions);
+    build_database(skeleton, motions, frame_rate_hz, mirror, out);
   }
+  return out;
+}
+
+/// A database of clips in memory: each on `skeleton` as it is or retargeted (CMU rig ->
+/// sensor layout), its leading conversion frames cut, as from_folders does with files.
+Database database_from_clips(const std::vector<const Clip*>& clips, const pg::Skeleton& skeleton, double frame_rate_hz,
+                             bool mirror) {
+  std::vector<pg::Motion> motions;
+  for (std::size_t i = 0; i < clips.size(); ++i) {
+    if (!clips[i]) throw py::type_error("clips: expected posegraft.Clip objects, got None at " + std::to_string(i));
+    const Clip& c = *clips[i];
+    pg::Motion m;
+    m.skeleton = c.skeleton;
+    m.frame_time_s = c.frame_time_s;
+    m.source = c.source.empty() ? "clip " + std::to_string(i) : c.source;
+    m.frames = poses_of(c.skeleton, c.rotations, c.root_translation);
+    pg::drop_conversion_frames(m);
+    if (!posegraft_examples::same_skeleton(m.skeleton, skeleton)) {
+      try {
+        m = pg::retarget(m, skeleton, pg::cmu_joint_map(skeleton));
+      } catch (const pg::Error& e) {
+        throw pg::Error(m.source, 0, "skeleton '" + c.skeleton.name() + "' is not the database's ('" + skeleton.name() +
+                                         "') and cannot be retargeted to it: " + e.what());
+      }
+    }
+    motions.push_back(std::move(m));
+  }
+  if (motions.empty()) throw py::value_error("clips: expected at least one clip");
+  Database out;
+  {
+    py::gil_scoped_release release;
+    build_database(skeleton, motions, frame_rate_hz, mirror, out);
+  }
+  for (const pg::Motion& m : motions) out.files.push_back(m.source);
   return out;
 }
 
@@ -611,6 +692,11 @@ PYBIND11_MODULE(posegraft, m) {
                    "A recorded motion as arrays: rotations (frames, joints, 4) float32 (x, y, z, w), root_translation\n"
                    "(frames, 3) metres, times (frames,) seconds, states (frames, joints) uint8, positions (frames,\n"
                    "joints, 3) metres or None, and its skeleton.")
+      .def(py::init(&make_clip), py::arg("skeleton"), py::arg("rotations"), py::arg("root_translation") = py::none(),
+           py::arg("frame_rate_hz") = 30.0, py::arg("states") = py::none(), py::arg("times") = py::none(),
+           py::arg("positions") = py::none(), py::arg("source") = "",
+           "A clip of your own arrays (e.g. for Database.from_clips): rotations (frames, joints, 4) on `skeleton`;\n"
+           "root_translation zero, states tracked and times f / frame_rate_hz unless given.")
       .def_readonly("skeleton", &Clip::skeleton)
       .def_readwrite("rotations", &Clip::rotations)
       .def_readwrite("root_translation", &Clip::root_translation)
@@ -618,6 +704,7 @@ PYBIND11_MODULE(posegraft, m) {
       .def_readwrite("states", &Clip::states)
       .def_readwrite("positions", &Clip::positions)
       .def_readonly("frame_rate_hz", &Clip::frame_rate_hz)
+      .def_readonly("frame_time_s", &Clip::frame_time_s, "Seconds per frame (a BVH file's Frame Time).")
       .def_readonly("conversion_frames", &Clip::conversion_frames,
                     "Leading frames of a converted BVH file that are no motion (a T-pose and its blend; posegraft-repair\n"
                     "passes them through unrepaired).")
@@ -751,6 +838,14 @@ PYBIND11_MODULE(posegraft, m) {
           },
           py::arg("folders"), py::arg("skeleton"), py::arg("frame_rate_hz") = 30.0, py::arg("mirror") = true,
           py::arg("exclude") = std::vector<std::string>{}, py::arg("skip_bad_files") = true)
+      .def_static(
+          "from_clips",
+          [](const std::vector<const Clip*>& clips, const pg::Skeleton& skeleton, double frame_rate_hz, bool mirror) {
+            return std::make_shared<Database>(database_from_clips(clips, skeleton, frame_rate_hz, mirror));
+          },
+          py::arg("clips"), py::arg("skeleton"), py::arg("frame_rate_hz") = 30.0, py::arg("mirror") = true,
+          "A database of Clips in memory (read_bvh's, or Clip(skeleton, rotations, ...) of your own arrays),\n"
+          "each on `skeleton` or retargeted to it (CMU rig -> sensor layout), built as from_folders builds.")
       .def_static(
           "load",
           [](const std::string& path) {

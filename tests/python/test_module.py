@@ -299,6 +299,31 @@ class BvhClipWithFaults(unittest.TestCase):
         np.testing.assert_array_equal(replaced, r.replaced)
 
 
+class DatabaseOfClips(unittest.TestCase):
+    def test_clips_in_memory_give_the_folder_database(self):
+        clip, folder_db = kinect_setup()
+        files = sorted(os.path.join(CMU, f) for f in os.listdir(CMU) if f.endswith(".bvh"))
+        db = pg.Database.from_clips([pg.read_bvh(f) for f in files], clip.skeleton, frame_rate_hz=clip.frame_rate_hz)
+        self.assertEqual(db.sample_count, folder_db.sample_count)
+        self.assertEqual(db.files, folder_db.files)
+        a = repair_clip(pg.Pipeline(db), clip)
+        b = repair_clip(pg.Pipeline(folder_db), clip)
+        np.testing.assert_array_equal(bits(a.rotations), bits(b.rotations))
+
+    def test_own_arrays(self):
+        clip, _ = kinect_setup()
+        own = pg.Clip(clip.skeleton, clip.rotations, clip.root_translation, frame_rate_hz=30.0, source="mine")
+        self.assertEqual((len(own), own.states.shape, own.times[2]), (len(clip), clip.states.shape, 2 / 30))
+        db = pg.Database.from_clips([own], clip.skeleton, mirror=False)
+        self.assertEqual(db.clip_names, ["mine"])
+        self.assertGreater(db.sample_count, 100)
+        self.assertEqual(db.source(5)[0], "mine")
+        with self.assertRaisesRegex(pg.Error, "mine.*nite2.*cannot be retargeted"):
+            pg.Database.from_clips([own], pg.layouts.nite2())
+        with self.assertRaisesRegex(ValueError, r"rotations: expected shape \(frames, 25, 4\)"):
+            pg.Clip(clip.skeleton, clip.rotations[:, :3])
+
+
 class Vocabulary(unittest.TestCase):
     def test_skeleton(self):
         s = pg.layouts.kinect_v2()
