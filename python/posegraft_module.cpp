@@ -241,8 +241,8 @@ std::vector<pg::Pose> poses_of(const pg::Skeleton& skeleton, py::handle rotation
   return poses;
 }
 
-Clip make_clip(const pg::Skeleton& skeleton, py::handle rotations, py::handle root_translation, double frame_rate_hz,
-               py::handle states, py::handle times, py::handle positions, const std::string& source) {
+Clip make_clip(const pg::Skeleton& skeleton, const py::object& rotations, const py::object& root_translation, double frame_rate_hz,
+               const py::object& states, const py::object& times, const py::object& positions, const std::string& source) {
   if (!(frame_rate_hz > 0.0) || !std::isfinite(frame_rate_hz)) throw py::value_error("frame_rate_hz: expected a positive number");
   const int nj = skeleton.joint_count();
   Clip clip;
@@ -407,8 +407,8 @@ class PipelineHandle {
     frames_ = 0;
   }
 
-  FrameResult process(py::handle rotations, double time_s, py::handle states, py::handle root_translation,
-                      py::handle positions, py::handle confidence) {
+  FrameResult process(const py::object& rotations, double time_s, const py::object& states, const py::object& root_translation,
+                      const py::object& positions, const py::object& confidence) {
     const int nj = skeleton().joint_count();
     FrameInputs in{as_array<float>(rotations, "rotations", {nj, 4}, {"", ""}), {}, {}, {}, {}, {}};
     if (!states.is_none()) {
@@ -457,8 +457,9 @@ class PipelineHandle {
     return r;
   }
 
-  RepairResult repair(py::handle rotations, py::handle states, py::handle times, double frame_rate_hz,
-                      py::handle root_translation, py::handle positions, py::handle confidence, py::handle out_object) {
+  RepairResult repair(const py::object& rotations, const py::object& states, const py::object& times, double frame_rate_hz,
+                      const py::object& root_translation, const py::object& positions, const py::object& confidence,
+                      const py::object& out_object) {
     const int nj = skeleton().joint_count();
     FrameInputs in{rotations_array(rotations, nj), {}, {}, {}, {}, {}};
     const py::ssize_t n = in.rotations.shape(0);
@@ -595,7 +596,8 @@ int checked_joint(const pg::Skeleton& s, int j) {
 }
 
 /// Joint positions (metres) by forward kinematics: (..., joints, 3) for (..., joints, 4).
-py::array_t<float> forward_kinematics_array(const pg::Skeleton& skeleton, py::handle rotations, py::handle root_translation) {
+py::array_t<float> forward_kinematics_array(const pg::Skeleton& skeleton, const py::object& rotations,
+                                            const py::object& root_translation) {
   const int nj = skeleton.joint_count();
   py::array r = py::array::ensure(rotations);
   const bool single = r && r.ndim() == 2;
@@ -606,7 +608,7 @@ py::array_t<float> forward_kinematics_array(const pg::Skeleton& skeleton, py::ha
     t1 = py::array::ensure(root_translation)[py::make_tuple(py::none())];
     t = t1;
   }
-  const std::vector<pg::Pose> poses = poses_of(skeleton, r ? py::handle(r) : rotations, t);
+  const std::vector<pg::Pose> poses = poses_of(skeleton, r ? py::handle(r) : py::handle(rotations), t);
   const auto n = static_cast<py::ssize_t>(poses.size());
   auto out = single ? new_array<float>({nj, 3}) : new_array<float>({n, nj, 3});
   pg::GlobalPose g;
@@ -737,7 +739,7 @@ PYBIND11_MODULE(posegraft, m) {
       "posegraft-repair's STATES.csv as a (frames, joints) uint8 array of JointState values.");
   m.def(
       "write_bvh",
-      [](const std::string& path, const pg::Skeleton& skeleton, py::handle rotations, py::handle root_translation,
+      [](const std::string& path, const pg::Skeleton& skeleton, const py::object& rotations, const py::object& root_translation,
          double frame_rate_hz, const Clip* like) {
         if (!(frame_rate_hz > 0.0) || !std::isfinite(frame_rate_hz)) throw py::value_error("frame_rate_hz: expected a positive number");
         pg::Motion motion;
@@ -761,7 +763,7 @@ PYBIND11_MODULE(posegraft, m) {
       .def_property_readonly("joint_count", &pg::LimitTable::joint_count)
       .def(
           "violation_rad",
-          [](const pg::LimitTable& l, int joint, py::handle quat) {
+          [](const pg::LimitTable& l, int joint, const py::object& quat) {
             auto q = as_array<float>(quat, "quat", {4}, {""});
             if (joint < 0 || joint >= l.joint_count()) throw py::index_error("joint " + std::to_string(joint) + " out of range");
             const float* p = q.data();
