@@ -200,8 +200,9 @@ class KinectRecording(unittest.TestCase):
     def test_the_gil_is_released_during_a_whole_clip_call(self):
         # the main thread must get to run while the other thread is inside repair(): with the
         # GIL held there, it could run only after repair() returned (a long switch interval
-        # keeps the interpreter from handing the GIL over between Python steps instead)
-        c, k = self.clip, 40
+        # keeps the interpreter from handing the GIL over between Python steps instead).
+        # Running then, it finds the pipeline busy: a second call is refused, not raced.
+        c, k = self.clip, 200
         times = np.concatenate([c.times + i * (c.times[-1] - c.times[0] + 1 / 30) for i in range(k)])
         rotations, states = np.tile(c.rotations, (k, 1, 1)), np.tile(c.states, (k, 1))
         pipeline, started, span = pg.Pipeline(self.model), threading.Event(), {}
@@ -219,10 +220,15 @@ class KinectRecording(unittest.TestCase):
             t.start()
             started.wait()
             main_ran = time.perf_counter()
+            with self.assertRaisesRegex(RuntimeError, "already running in another thread"):
+                pipeline.process(c.rotations[0], 0.0)
+            refused = time.perf_counter()
             t.join()
         finally:
             sys.setswitchinterval(interval)
+        self.assertLess(refused, span["end"])
         self.assertLess(main_ran, span["end"])
+        self.assertEqual(pipeline.frames_processed, len(times))
 
     def test_nan_and_zero_quaternions_are_labelled_not_raised(self):
         c = self.clip
