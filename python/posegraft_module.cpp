@@ -84,6 +84,12 @@ CArray<T> as_array(py::handle object, const char* what, const std::vector<py::ss
   for (std::size_t d = 0; fits && d < shape.size(); ++d) fits = shape[d] < 0 || any.shape(static_cast<py::ssize_t>(d)) == shape[d];
   if (!fits)
     throw py::value_error(std::string(what) + ": expected shape " + shape_words(shape, names) + ", got " + shape_text(any));
+  if (integral && any.size() > 0 && kind != 'b' && !any.dtype().is(py::dtype::of<std::uint8_t>())) {  // the cast would wrap (258 -> 2)
+    const auto lo = any.attr("min")().cast<long long>(), hi = any.attr("max")().cast<long long>();
+    if (lo < 0 || hi > 255)
+      throw py::value_error(std::string(what) + ": values from " + std::to_string(lo) + " to " + std::to_string(hi) +
+                            ", expected JointState values (0 tracked, 1 inferred, 2 missing)");
+  }
   return CArray<T>::ensure(any);
 }
 
@@ -409,6 +415,7 @@ class PipelineHandle {
 
   FrameResult process(const py::object& rotations, double time_s, const py::object& states, const py::object& root_translation,
                       const py::object& positions, const py::object& confidence) {
+    Busy busy(*this);  // first: numpy may release the GIL while it converts an argument
     const int nj = skeleton().joint_count();
     FrameInputs in{as_array<float>(rotations, "rotations", {nj, 4}, {"", ""}), {}, {}, {}, {}, {}};
     if (!states.is_none()) {
@@ -418,7 +425,6 @@ class PipelineHandle {
     if (!root_translation.is_none()) in.root_translation = as_array<float>(root_translation, "root_translation", {3}, {""});
     if (!positions.is_none()) in.positions = as_array<float>(positions, "positions", {nj, 3}, {"", ""});
     if (!confidence.is_none()) in.confidence = as_array<float>(confidence, "confidence", {nj}, {""});
-    Busy busy(*this);
     pgpy::fill_frame(pointers(in, 1, nj, 30.0), 0, frame_);
     frame_.time_s = time_s;
     const pg::PipelineOutput& out = pipeline_.process(frame_);
@@ -460,6 +466,7 @@ class PipelineHandle {
   RepairResult repair(const py::object& rotations, const py::object& states, const py::object& times, double frame_rate_hz,
                       const py::object& root_translation, const py::object& positions, const py::object& confidence,
                       const py::object& out_object) {
+    Busy busy(*this);  // first: numpy may release the GIL while it converts an argument
     const int nj = skeleton().joint_count();
     FrameInputs in{rotations_array(rotations, nj), {}, {}, {}, {}, {}};
     const py::ssize_t n = in.rotations.shape(0);
@@ -505,7 +512,6 @@ class PipelineHandle {
                               r.search_complete.mutable_data(), r.from_history.mutable_data(), r.legs_exchanged.mutable_data()};
     const pgpy::ClipInputs c = pointers(in, n, nj, frame_rate_hz);
 
-    Busy busy(*this);
     {
       py::gil_scoped_release release;  // the loop touches no Python object
       const auto t0 = std::chrono::steady_clock::now();

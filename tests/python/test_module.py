@@ -388,6 +388,10 @@ class BadInput(unittest.TestCase):
         bad[3, 4] = 7
         with self.assertRaisesRegex(ValueError, "value 7 at flat index 79 is not a JointState"):
             p.repair(c.rotations, bad)
+        wraps = c.states.astype(np.int64)
+        wraps[0, 0] = 258  # would be 2 (missing) after a cast to uint8
+        with self.assertRaisesRegex(ValueError, "states: values from 0 to 258, expected JointState values"):
+            p.repair(c.rotations, wraps)
         with self.assertRaisesRegex(ValueError, "frame_rate_hz: expected a positive number"):
             p.repair(c.rotations, frame_rate_hz=0.0)
         with self.assertRaisesRegex(ValueError, r"rotations: expected shape \(25, 4\)"):
