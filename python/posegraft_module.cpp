@@ -792,6 +792,19 @@ PYBIND11_MODULE(posegraft, m) {
     }
     return self.cast<pg::PipelineConfig>();
   }));
+  config.def("__repr__", [](const py::object& self) {
+    std::string s = "posegraft.PipelineConfig(";
+    const char* names[] = {"top_k", "search_top_k", "match_separation_samples", "search_work_limit", "history_frames",
+                           "noisy_smoothing_s", "undo_leg_swap", "knee_bend_test", "elbow_bend_test", "alpha", "beta",
+                           "crossfade_s", "fade_in_s", "range_of_motion_cue"};
+    for (const char* n : names) {
+      const py::object v = self.attr(n);  // float fields are float32: 6 digits say them
+      const std::string text = py::isinstance<py::float_>(v) ? py::str(py::module_::import("builtins").attr("format")(v, ".6g"))
+                                                             : py::repr(v);
+      s += std::string(n == names[0] ? "" : ", ") + n + "=" + text;
+    }
+    return s + ", ...)";
+  });
 #define POSEGRAFT_FIELD(name, doc) config.def_readwrite(#name, &pg::PipelineConfig::name, doc)
   POSEGRAFT_FIELD(top_k, "Matches blended into a replacement (1..8).");
   POSEGRAFT_FIELD(search_top_k, "Matches Eq. 1 returns, of which top_k are taken apart in time.");
@@ -977,6 +990,13 @@ PYBIND11_MODULE(posegraft, m) {
            "positions (frames, joints, 3), confidence (frames, joints). C-contiguous inputs of the right dtype are\n"
            "read in place. out: a float32 (frames, joints, 4) array for the rotations (may be `rotations` itself).\n"
            "Continues the pipeline's stream: call reset() first for a new clip. Returns a RepairResult.")
+      .def(
+          "repair_clip",
+          [](PipelineHandle& p, const Clip& c, const py::object& out) {
+            return p.repair(c.rotations, c.states, c.times, c.frame_rate_hz, c.root_translation, c.positions, py::none(), out);
+          },
+          py::arg("clip"), py::kw_only(), py::arg("out") = py::none(),
+          "repair() of a Clip's arrays (rotations, states, times, root_translation, positions).")
       .def("reset", &PipelineHandle::reset)
       .def_property_readonly("skeleton", &PipelineHandle::skeleton)
       .def_property_readonly("model", [](const PipelineHandle& p) { return std::const_pointer_cast<Model>(p.model()); })

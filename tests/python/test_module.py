@@ -92,6 +92,10 @@ class KinectRecording(unittest.TestCase):
         np.testing.assert_array_equal(labels, self.result.labels)
         np.testing.assert_array_equal(replaced, self.result.replaced)
 
+    def test_repair_clip_takes_the_clip_arrays(self):
+        r = pg.Pipeline(self.model).repair_clip(self.clip)
+        np.testing.assert_array_equal(bits(r.rotations), bits(self.result.rotations))
+
     def test_whole_clip_equals_the_cpp_pipeline(self):
         with tempfile.TemporaryDirectory() as work:
             rotations, labels, replaced = run_reference(work, "--input", KINECT, "--kinect")
@@ -266,6 +270,7 @@ class KinectRecording(unittest.TestCase):
         self.assertEqual(exact.config.search_work_limit, 0)
         self.assertEqual(exact.config.history_frames, 0)
         self.assertEqual(self.model.config.search_work_limit, 1000)
+        self.assertIn("search_work_limit=0, history_frames=0", repr(exact.config))
         r = repair_clip(pg.Pipeline(exact), self.clip)
         self.assertFalse(r.from_history.any())
         self.assertTrue(self.result.from_history.any() or self.result.search_complete.all())
