@@ -143,7 +143,7 @@ py::array_t<T> new_array(std::vector<py::ssize_t> shape) {
 
 struct Clip {
   pg::Skeleton skeleton;
-  py::object rotations, root_translation, times, states, positions = py::none();
+  py::object rotations, root_translation, times, states, positions = py::none(), confidence = py::none();
   double frame_rate_hz = 30.0;
   double frame_time_s = 1.0 / 30.0;  // the file's own (frame_rate_hz = 1 / frame_time_s, rounded)
   int conversion_frames = 0;
@@ -193,42 +193,53 @@ Clip read_bvh_clip(const std::string& path) {
   return clip;
 }
 
-Clip read_kinect2_clip(const std::string& path) {
-  posegraft_examples::KinectInput in = posegraft_examples::load_kinect2_recording(path);
+/// A clip of sensor frames (times, states, positions when the frames have them, confidence
+/// when any is given); the frame time is the mean step, as posegraft-repair takes it.
+Clip clip_of_frames(const pg::Skeleton& skeleton, const std::vector<pg::Frame>& frames, const std::string& source) {
+  if (frames.empty()) throw pg::Error(source, 0, "no frames");
   Clip clip;
-  clip.skeleton = in.skeleton;
-  clip.source = path;
+  clip.skeleton = skeleton;
+  clip.source = source;
   std::vector<pg::Pose> poses;
   std::vector<double> times;
-  poses.reserve(in.frames.size());
-  for (const pg::Frame& f : in.frames) {
+  poses.reserve(frames.size());
+  bool positions = true, confidence = false;
+  for (const pg::Frame& f : frames) {
     poses.push_back(f.pose);
     times.push_back(f.time_s);
+    positions = positions && f.has_positions;
+    for (int j = 0; j < skeleton.joint_count(); ++j) confidence = confidence || f.confidence[static_cast<std::size_t>(j)] != pg::kNoConfidence;
   }
-  // the frame time posegraft-repair gives such a recording (its database runs at this rate)
   const double span = times.back() - times.front();
   const double frame_time_s = times.size() > 1 ? span / static_cast<double>(times.size() - 1) : 1.0 / 30.0;
   clip.frame_rate_hz = frame_time_s > 0.0 ? 1.0 / frame_time_s : 30.0;
   clip.frame_time_s = frame_time_s > 0.0 ? frame_time_s : 1.0 / 30.0;
   set_clip_poses(clip, poses, times);
-  const auto n = static_cast<py::ssize_t>(in.frames.size());
-  const int nj = clip.skeleton.joint_count();
+  const auto n = static_cast<py::ssize_t>(frames.size());
+  const int nj = skeleton.joint_count();
   auto states = new_array<std::uint8_t>({n, nj});
-  auto positions = new_array<float>({n, nj, 3});
+  auto p = new_array<float>({positions ? n : 0, nj, 3});
+  auto c = new_array<float>({confidence ? n : 0, nj});
   for (py::ssize_t f = 0; f < n; ++f) {
-    const pg::Frame& fr = in.frames[static_cast<std::size_t>(f)];
+    const pg::Frame& fr = frames[static_cast<std::size_t>(f)];
     for (int j = 0; j < nj; ++j) {
       const auto ju = static_cast<std::size_t>(j);
-      states.mutable_data()[f * nj + j] = static_cast<std::uint8_t>(fr.state[ju]);
-      float* p = positions.mutable_data() + (f * nj + j) * 3;
-      p[0] = fr.position_m[ju].x;
-      p[1] = fr.position_m[ju].y;
-      p[2] = fr.position_m[ju].z;
+      const py::ssize_t i = f * nj + j;
+      states.mutable_data()[i] = static_cast<std::uint8_t>(fr.state[ju]);
+      if (confidence) c.mutable_data()[i] = fr.confidence[ju];
+      if (positions)
+        for (int k = 0; k < 3; ++k) p.mutable_data()[i * 3 + k] = fr.position_m[ju][k];
     }
   }
   clip.states = states;
-  clip.positions = positions;
+  if (positions) clip.positions = p;
+  if (confidence) clip.confidence = c;
   return clip;
+}
+
+Clip read_kinect2_clip(const std::string& path) {
+  const posegraft_examples::KinectInput in = posegraft_examples::load_kinect2_recording(path);
+  return clip_of_frames(in.skeleton, in.frames, path);
 }
 
 /// Poses of arrays (rotations frames x joints x 4, root translation frames x 3 or None).
@@ -711,6 +722,7 @@ PYBIND11_MODULE(posegraft, m) {
       .def_readwrite("times", &Clip::times)
       .def_readwrite("states", &Clip::states)
       .def_readwrite("positions", &Clip::positions)
+      .def_readwrite("confidence", &Clip::confidence, "(frames, joints) float32 sensor confidence, or None.")
       .def_readonly("frame_rate_hz", &Clip::frame_rate_hz)
       .def_readonly("frame_time_s", &Clip::frame_time_s, "Seconds per frame (a BVH file's Frame Time).")
       .def_readonly("conversion_frames", &Clip::conversion_frames,
@@ -730,6 +742,31 @@ PYBIND11_MODULE(posegraft, m) {
         "A Kinect v2 recording (docs/formats.md) as a Clip of the kinect_v2 layout fitted to the person's\n"
         "proportions: rotations solved from the positions, positions (body frame), tracking states, times;\n"
         "exactly what posegraft-repair --input-format kinect2-csv repairs.");
+  m.def(
+      "read_stream_csv",
+      [](const std::string& path, const pg::Skeleton& skeleton) {
+        return clip_of_frames(skeleton, pg::io::read_stream_csv(path, skeleton), path);
+      },
+      py::arg("path"), py::arg("skeleton"),
+      "A stream CSV (docs/formats.md: recorded sensor input, one row per frame per joint) as a Clip.");
+  m.def(
+      "write_stream_csv",
+      [](const std::string& path, const Clip& clip) {
+        const int nj = clip.skeleton.joint_count();
+        FrameInputs in{rotations_array(clip.rotations, nj), {}, {}, {}, {}, {}};
+        const py::ssize_t n = in.rotations.shape(0);
+        in.states = as_array<std::uint8_t>(clip.states, "states", {n, nj}, {"frames", ""}, true);
+        check_states(*in.states, "states");
+        in.times = as_array<double>(clip.times, "times", {n}, {"frames"});
+        in.root_translation = as_array<float>(clip.root_translation, "root_translation", {n, 3}, {"frames", ""});
+        if (!clip.positions.is_none()) in.positions = as_array<float>(clip.positions, "positions", {n, nj, 3}, {"frames", "", ""});
+        if (!clip.confidence.is_none()) in.confidence = as_array<float>(clip.confidence, "confidence", {n, nj}, {"frames", ""});
+        const pgpy::ClipInputs c = pointers(in, n, nj, clip.frame_rate_hz);
+        std::vector<pg::Frame> frames(static_cast<std::size_t>(n), pg::Frame(nj));
+        for (std::size_t f = 0; f < frames.size(); ++f) pgpy::fill_frame(c, f, frames[f]);
+        pg::io::write_stream_csv(path, clip.skeleton, frames, {});
+      },
+      py::arg("path"), py::arg("clip"), "Writes a Clip as a stream CSV (atomically).");
   m.def(
       "read_states_csv",
       [](const std::string& path, const pg::Skeleton& skeleton, int frame_count) {
@@ -993,10 +1030,10 @@ PYBIND11_MODULE(posegraft, m) {
       .def(
           "repair_clip",
           [](PipelineHandle& p, const Clip& c, const py::object& out) {
-            return p.repair(c.rotations, c.states, c.times, c.frame_rate_hz, c.root_translation, c.positions, py::none(), out);
+            return p.repair(c.rotations, c.states, c.times, c.frame_rate_hz, c.root_translation, c.positions, c.confidence, out);
           },
           py::arg("clip"), py::kw_only(), py::arg("out") = py::none(),
-          "repair() of a Clip's arrays (rotations, states, times, root_translation, positions).")
+          "repair() of a Clip's arrays (rotations, states, times, root_translation, positions, confidence).")
       .def("reset", &PipelineHandle::reset)
       .def_property_readonly("skeleton", &PipelineHandle::skeleton)
       .def_property_readonly("model", [](const PipelineHandle& p) { return std::const_pointer_cast<Model>(p.model()); })

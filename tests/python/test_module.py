@@ -265,6 +265,26 @@ class KinectRecording(unittest.TestCase):
         r = repair_clip(pg.Pipeline(pg.PipelineModel(loaded, limits=self.db.limits)), self.clip)
         np.testing.assert_array_equal(bits(r.rotations), bits(self.result.rotations))
 
+    def test_stream_csv_round_trip(self):
+        # a recording written as a stream CSV and read back: the same arrays (the writer's shortest
+        # float form reads back exactly), so the same repair
+        with tempfile.TemporaryDirectory() as work:
+            path = os.path.join(work, "stream.csv")
+            pg.write_stream_csv(path, self.clip)
+            with open(path) as f:
+                header = [line.strip() for line in f if not line.startswith("#")][0]
+            self.assertEqual(header, "frame,time_s,joint,state,qw,qx,qy,qz,px,py,pz")
+            back = pg.read_stream_csv(path, self.clip.skeleton)
+            with self.assertRaisesRegex(pg.Error, r"stream.csv:\d+: .*joint"):
+                pg.read_stream_csv(path, pg.layouts.nite2())
+        np.testing.assert_array_equal(back.states, self.clip.states)
+        np.testing.assert_array_equal(back.times, self.clip.times)
+        np.testing.assert_array_equal(back.positions, self.clip.positions)
+        self.assertIsNone(back.confidence)
+        r = pg.Pipeline(self.model).repair_clip(back)
+        np.testing.assert_array_equal(r.labels, self.result.labels)
+        np.testing.assert_allclose(back.rotations, self.clip.rotations, atol=1e-6)
+
     def test_model_config(self):
         exact = pg.PipelineModel(self.db, config=pg.PipelineConfig(search_work_limit=0, history_frames=0))
         self.assertEqual(exact.config.search_work_limit, 0)
