@@ -33,6 +33,7 @@
 
 // Stage 2: replacement (Eq. 1, Eq. 2)
 #include "posegraft/retarget.hpp"
+#include "posegraft/rig_map.hpp"
 #include "posegraft/pose_database.hpp"
 #include "posegraft/replacement_solver.hpp"
 #include "posegraft/stream_history.hpp"
