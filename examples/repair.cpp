@@ -19,6 +19,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -28,7 +29,7 @@ namespace {
 
 const char* const kUsage =
     "usage: posegraft-repair --database DIR --input IN.bvh [--states STATES.csv] --output OUT.bvh\n"
-    "                        [--input-format bvh|kinect2-csv]\n"
+    "                        [--input-format bvh|kinect2-csv] [--database DIR ...] [--rig-map FILE ...]\n"
     "                        [--labels LABELS.csv] [--limits LIMITS.txt] [--top-k K] [--search-top-k K]\n"
     "                        [--match-separation SAMPLES] [--alpha A] [--beta B]\n"
     "                        [--crossfade SECONDS] [--fade-in SECONDS] [--noisy-smoothing SECONDS] [--search-work-limit N]\n"
@@ -38,7 +39,9 @@ const char* const kUsage =
     "                        [--no-mirror] [--floor] [--html PLAYER.html] [--quiet] [--help] [--version]\n";
 
 struct Options {
-  std::string database, input, states, output, labels, limits, html;
+  std::vector<std::string> databases;  // --database, once or more (several rigs in one database)
+  std::vector<std::string> rig_maps;   // --rig-map, tried before the built-in maps
+  std::string input, states, output, labels, limits, html;
   std::string input_format = "bvh";
   int top_k = PipelineConfig{}.top_k;
   int search_top_k = PipelineConfig{}.search_top_k;
@@ -93,7 +96,8 @@ Options parse_options(int argc, char** argv) {
     };
     if (a == "--help" || a == "-h") throw UsageError{"help"};
     if (a == "--version") throw UsageError{"version"};
-    if (a == "--database") o.database = value();
+    if (a == "--database") o.databases.push_back(value());
+    else if (a == "--rig-map") o.rig_maps.push_back(value());
     else if (a == "--input") o.input = value();
     else if (a == "--states") o.states = value();
     else if (a == "--output") o.output = value();
@@ -133,7 +137,7 @@ Options parse_options(int argc, char** argv) {
     else if (a == "--quiet") o.quiet = true;
     else throw UsageError{"unknown option '" + a + "'"};
   }
-  if (o.database.empty()) throw UsageError{"--database is required"};
+  if (o.databases.empty()) throw UsageError{"--database is required"};
   if (o.input.empty()) throw UsageError{"--input is required"};
   if (o.output.empty()) throw UsageError{"--output is required"};
   if (o.alpha < 0 || o.beta < 0) throw UsageError{"--alpha and --beta must be >= 0"};
@@ -169,10 +173,12 @@ void check_outputs(const Options& o) {
   std::vector<Named> inputs = {{"--input", o.input}};
   if (!o.states.empty()) inputs.push_back({"--states", o.states});
   if (!o.limits.empty()) inputs.push_back({"--limits", o.limits});
+  for (const std::string& m : o.rig_maps) inputs.push_back({"--rig-map", m});
   std::error_code ec;
-  if (std::filesystem::is_directory(o.database, ec))
-    for (const auto& entry : std::filesystem::directory_iterator(o.database, ec))
-      if (entry.path().extension() == ".bvh") inputs.push_back({"a database file of --database", entry.path().string()});
+  for (const std::string& database : o.databases)
+    if (std::filesystem::is_directory(database, ec))
+      for (const auto& entry : std::filesystem::directory_iterator(database, ec))
+        if (entry.path().extension() == ".bvh") inputs.push_back({"a database file of --database", entry.path().string()});
   for (std::size_t i = 0; i < outputs.size(); ++i) {
     for (const Named& in : inputs)
       if (same_file(outputs[i].path, in.path))
@@ -183,6 +189,15 @@ void check_outputs(const Options& o) {
         throw UsageError{std::string(outputs[i].option) + " '" + outputs[i].path + "' and " + outputs[k].option + " '" +
                          outputs[k].path + "' name the same file"};
   }
+}
+
+/// The skeleton of a BVH file without parsing its motion (the hierarchy and an empty
+/// MOTION section); a file without one is read whole (and its error reported).
+Skeleton bvh_skeleton(const std::string& path) {
+  const std::string text = io::read_text_file(path);
+  const std::size_t motion = text.find("\nMOTION");
+  if (motion == std::string::npos) return io::read_bvh(path).motion.skeleton;
+  return io::parse_bvh(text.substr(0, motion) + "\nMOTION\nFrames: 0\nFrame Time: 0.0333333\n", path).motion.skeleton;
 }
 
 /// Real sensor input has no ground truth: compare raw against repaired on what a
@@ -268,23 +283,70 @@ int run(const Options& o) {
       throw Error("", 0, std::string(e.what()) + " (a .csv input: for a Kinect v2 recording pass --input-format kinect2-csv)");
     }
   }
-  const Motion& motion = input.motion;
-  const Skeleton& skeleton = motion.skeleton;
-  if (motion.frames.empty()) throw Error(o.input, 0, "the motion has no frames");
-  std::vector<io::JointStates> states;
-  if (!o.states.empty()) states = io::read_states_csv(o.states, skeleton, motion.frame_count());
+  if (input.motion.frames.empty()) throw Error(o.input, 0, "the motion has no frames");
+  std::vector<RigMap> user_maps;
+  for (const std::string& m : o.rig_maps) user_maps.push_back(load_rig_map(m));
 
   // The input itself never joins the database (it would match itself exactly). A file
-  // of the folder that cannot be used (unreadable, broken, a folder named x.bvh) is
-  // skipped with a warning naming it: the other files still make a database.
-  std::vector<std::string> skipped;
-  const std::vector<std::string> files = posegraft_examples::bvh_files(o.database, {o.input}, &skipped);
-  if (files.empty() && skipped.empty()) throw Error(o.database, 0, "no .bvh files (other than the input) in the database folder");
-  const std::vector<Motion> motions = posegraft_examples::load_motions_for(skeleton, files, &skipped);
+  // of the folders that cannot be used (unreadable, broken, a folder named x.bvh, a rig no
+  // map fits) is skipped with a warning naming it: the other files still make a database.
+  std::vector<std::string> skipped, files;
+  for (const std::string& database : o.databases) {
+    const std::size_t before = files.size(), skipped_before = skipped.size();
+    for (std::string& f : posegraft_examples::bvh_files(database, {o.input}, &skipped)) files.push_back(std::move(f));
+    if (files.size() == before && skipped.size() == skipped_before)
+      throw Error(database, 0, "no .bvh files (other than the input) in the database folder");
+  }
+
+  // The skeleton the pipeline runs on: the input's own when it is a built-in layout (a
+  // Kinect recording, or a layout's BVH this tool wrote), or when every database file
+  // has the input's skeleton and no rig map other than CMU's (a T-pose in posegraft's
+  // body frame) speaks for it. Otherwise the input's rig is mapped onto the Kinect v2
+  // layout (rig_map.hpp), the database files too, and the output is mapped back onto the
+  // input's rig.
+  const RigMap* input_map = nullptr;
+  std::unique_ptr<RigAdapter> adapter;
+  Motion mapped;
+  if (!builtin_layout_name(input.motion.skeleton).empty()) {
+    input.motion.skeleton = as_builtin_layout(input.motion.skeleton);
+  } else {
+    input_map = rig_map_for(input.motion.skeleton, user_maps);
+    bool direct = !input_map || input_map->name == "cmu";
+    for (std::size_t i = 0; direct && i < files.size(); ++i) {
+      try {
+        direct = posegraft_examples::same_skeleton(bvh_skeleton(files[i]), input.motion.skeleton);
+      } catch (const Error&) {
+        // unreadable: load_motions_for skips it with its message
+      }
+    }
+    if (!direct && !input_map)
+      throw Error(o.input, 0, "the database holds other rigs and no rig map fits the input's joint names (built in: cmu, "
+                              "bandai, mixamo, ue_mannequin); pass --rig-map FILE (docs/formats.md, \"Rig maps\")");
+    if (!direct) {
+      adapter = std::make_unique<RigAdapter>(input.motion.skeleton, *input_map, layouts::kinect_v2());
+      mapped = adapter->to_layout(input.motion);
+    }
+  }
+  const Motion& rig_motion = input.motion;              // what is read and written
+  const Motion& motion = adapter ? mapped : rig_motion;  // what the pipeline sees
+  const Skeleton& skeleton = motion.skeleton;
+  std::vector<io::JointStates> states;
+  if (!o.states.empty()) {
+    const std::vector<io::JointStates> rig_states = io::read_states_csv(o.states, rig_motion.skeleton, rig_motion.frame_count());
+    states = rig_states;
+    if (adapter)  // a layout joint takes the state of the rig joint that carries it
+      for (std::size_t f = 0; f < states.size(); ++f)
+        for (int j = 0; j < skeleton.joint_count(); ++j)
+          states[f][static_cast<std::size_t>(j)] = rig_states[f][static_cast<std::size_t>(adapter->anchor(j))];
+  }
+
+  const std::vector<Motion> motions = posegraft_examples::load_motions_for(skeleton, files, &skipped, user_maps);
   for (const std::string& s : skipped) std::fprintf(stderr, "posegraft-repair: warning: database file skipped: %s\n", s.c_str());
   if (!skipped.empty())
     std::fprintf(stderr, "posegraft-repair: warning: %zu of %zu database files skipped\n", skipped.size(), skipped.size() + motions.size());
-  if (motions.empty()) throw Error(o.database, 0, "no usable .bvh file in the database folder (all " + std::to_string(skipped.size()) + " skipped)");
+  if (motions.empty())
+    throw Error(o.databases.front(), 0, "no usable .bvh file in the database folder" + std::string(o.databases.size() > 1 ? "s" : "") +
+                                            " (all " + std::to_string(skipped.size()) + " skipped)");
   DatabaseOptions db_options;
   db_options.frame_rate_hz = motion.frame_rate_hz();  // the database runs at the input's rate
   db_options.skip_leading_frames = 0;                 // load_motions_for cut the conversion frames
@@ -313,7 +375,7 @@ int run(const Options& o) {
 
   // --- the per-frame loop ------------------------------------------------------------
   Motion repaired;
-  repaired.skeleton = skeleton;
+  repaired.skeleton = rig_motion.skeleton;  // written in the input's own rig
   repaired.frame_time_s = motion.frame_time_s;
   repaired.source = o.output;
   repaired.frames.reserve(motion.frames.size());
@@ -326,7 +388,7 @@ int run(const Options& o) {
   // A converted file's leading T-pose and blend (conversion_frames) are no motion of the
   // person: they pass through unchanged, every joint labelled missing (nothing of the
   // person was measured), and never reach the pipeline, whose stream starts after them.
-  const auto passed = static_cast<std::size_t>(conversion_frames(motion));
+  const auto passed = static_cast<std::size_t>(conversion_frames(rig_motion));
   PipelineOutput through;
   through.labels.joint_count = skeleton.joint_count();
   through.labels.label.fill(Label::missing);
@@ -337,7 +399,7 @@ int run(const Options& o) {
     frame.pose = motion.frames[f];
     through.pose = motion.frames[f];
     if (!o.html.empty()) record.add(frame, through);
-    repaired.frames.push_back(motion.frames[f]);
+    repaired.frames.push_back(rig_motion.frames[f]);
     labels[f].fill(to_string(Label::missing));
   }
   for (std::size_t f = passed; f < motion.frames.size(); ++f) {
@@ -362,10 +424,16 @@ int run(const Options& o) {
     if (!o.html.empty()) record.add(frame, out);
     Pose pose = out.pose;
     pose.root_translation_m = motion.frames[f].root_translation_m;  // root translation kept
+    if (adapter) {  // back onto the input's rig: its joints turn as the layout's did
+      Pose rig_pose;
+      adapter->to_rig(rig_motion.frames[f], motion.frames[f], pose, rig_pose);
+      pose = rig_pose;
+    }
     repaired.frames.push_back(pose);
+    for (int j = 0; j < repaired.skeleton.joint_count(); ++j)  // a rig joint speaks with its layout joint's label
+      labels[f][static_cast<std::size_t>(j)] = to_string(out.labels.label[static_cast<std::size_t>(adapter ? adapter->representative(j) : j)]);
     for (int j = 0; j < skeleton.joint_count(); ++j) {
       const auto ju = static_cast<std::size_t>(j);
-      labels[f][ju] = to_string(out.labels.label[ju]);
       if (out.labels.label[ju] != Label::confident) ++flagged_by_cue[static_cast<std::size_t>(out.labels.decided_by[ju])];
       if (out.replaced[ju]) ++replaced_joint_frames;
     }
@@ -381,9 +449,9 @@ int run(const Options& o) {
     lowest.reserve(repaired.frames.size());
     GlobalPose g;
     for (const Pose& p : repaired.frames) {
-      forward_kinematics(skeleton, p, g);
+      forward_kinematics(repaired.skeleton, p, g);
       double y = g.positions_m[0].y;
-      for (int j = 0; j < skeleton.joint_count(); ++j)
+      for (int j = 0; j < repaired.skeleton.joint_count(); ++j)
         y = std::min({y, static_cast<double>(g.positions_m[static_cast<std::size_t>(j)].y),
                       static_cast<double>(g.end_positions_m[static_cast<std::size_t>(j)].y)});
       lowest.push_back(y);
@@ -405,12 +473,12 @@ int run(const Options& o) {
   outputs.add(o.output, bvh_text);
   if (!o.labels.empty()) {
     std::vector<int> rotating;
-    for (int j = 0; j < skeleton.joint_count(); ++j) {
+    for (int j = 0; j < repaired.skeleton.joint_count(); ++j) {
       bool any = false;
       for (const io::BvhChannel c : input.layout.channels[static_cast<std::size_t>(j)]) any = any || io::is_rotation(c);
       if (any) rotating.push_back(j);
     }
-    outputs.add(o.labels, io::format_labels_csv(skeleton, rotating, labels));
+    outputs.add(o.labels, io::format_labels_csv(repaired.skeleton, rotating, labels));
   }
   if (!o.html.empty()) outputs.add(o.html, html_text);
   outputs.commit();
@@ -428,6 +496,7 @@ int run(const Options& o) {
         1e6 * seconds / static_cast<double>(std::max<std::size_t>(1, motion.frames.size() - passed)));
     if (o.search_work_limit > 0) std::printf("; searches cut by the work limit %lld", searches_cut);
     if (o.history_frames > 0) std::printf("; frames replaced from the stream's own history %lld", from_history);
+    if (adapter) std::printf("; input rig '%s' mapped onto %s and back", adapter->map().name.c_str(), skeleton.name().c_str());
     if (passed > 0) std::printf("; leading conversion frames (T-pose and blend) passed through unrepaired %zu", passed);
     if (o.floor) std::printf("; --floor moved the output up by %.3f m", floor_shift_m);
     std::printf("\n");

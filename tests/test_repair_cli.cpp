@@ -4,6 +4,7 @@
 #include <posegraft/io/states_csv.hpp>
 #include <posegraft/limbs.hpp>
 
+#include "rig_test_support.hpp"
 #include "test_support.hpp"
 
 #include <catch2/catch.hpp>
@@ -808,4 +809,154 @@ TEST_CASE("posegraft-repair skips unusable database files with a warning naming 
   CHECK(none.exit_code == 1);
   CHECK_THAT(none.err, Catch::Contains("posegraft-repair: " + w.db.string() + ": no usable .bvh file in the database folder (all 3 skipped)"));
   CHECK_FALSE(fs::exists(out));
+}
+
+TEST_CASE("posegraft-repair accepts the Kinect v2 BVH it wrote for a Kinect recording", "[cli][rig_map]") {
+  // It used to refuse it: "cmu_joint_map: no built-in map for layout 'bvh'".
+  Workspace w;
+  const fs::path csv = fs::path(POSEGRAFT_SAMPLE_DATA_DIR) / "kinect" / "Ges01_wavehand.csv";
+  const fs::path first = w.dir / "kinect.bvh", again = w.dir / "again.bvh";
+  const Run a = w.run("--database \"" + w.db.string() + "\" --input \"" + csv.string() + "\" --input-format kinect2-csv --output \"" +
+                      first.string() + "\"");
+  REQUIRE(a.exit_code == 0);
+  const Run b = w.run("--database \"" + w.db.string() + "\" --input \"" + first.string() + "\" --output \"" + again.string() + "\"");
+  INFO(b.err);
+  REQUIRE(b.exit_code == 0);
+  CHECK_THAT(b.out, Catch::Contains("154 frames, 25 joints"));
+  const Motion in = io::read_bvh(first.string()).motion, out = io::read_bvh(again.string()).motion;
+  REQUIRE(out.skeleton.joint_count() == 25);
+  for (int j = 0; j < 25; ++j) CHECK(out.skeleton.joint_name(j) == in.skeleton.joint_name(j));
+  CHECK(out.frame_count() == 154);
+}
+
+TEST_CASE("posegraft-repair repairs a clip of another rig (Mixamo names) in its own rig", "[cli][rig_map]") {
+  // A CMU clip under Mixamo's joint names (the project has no Mixamo data), its left
+  // forearm and hand turned away and marked missing for 0.5 s: the tool recognises the
+  // rig, repairs on the Kinect v2 layout with the CMU database and writes the Mixamo rig.
+  Workspace w;
+  const io::BvhFile cmu = io::read_bvh(w.input.string());
+  const Motion named = rig_test_support::renamed(cmu.motion, rig_test_support::mixamo_names(), "", "LeftToeBase", "RightToeBase");
+  const fs::path truth_file = w.dir / "truth.bvh";  // read back: the joints in the file's (depth-first) order
+  io::write_bvh(truth_file.string(), named, io::default_bvh_layout(named.skeleton));
+  const Motion truth = io::read_bvh(truth_file.string()).motion;
+  Motion broken = truth;
+  const Skeleton& s = truth.skeleton;
+  const int forearm = s.index_of("LeftForeArm"), hand = s.index_of("LeftHand");
+  const int first = 200, count = 60;
+  std::string states = "frame,joint,state\n";
+  for (int f = first; f < first + count; ++f) {
+    for (const int j : {forearm, hand}) {
+      broken.frames[static_cast<std::size_t>(f)].local_rotations[static_cast<std::size_t>(j)] =
+          math::from_axis_angle(glm::normalize(glm::vec3(0.3f, 1.f, 0.5f)), 2.f);
+      states += std::to_string(f) + "," + s.joint_name(j) + ",missing\n";
+    }
+  }
+  const fs::path in = w.dir / "mixamo.bvh", st = w.dir / "states.csv", out = w.dir / "out.bvh", labels = w.dir / "labels.csv";
+  io::write_bvh(in.string(), broken, io::default_bvh_layout(s));
+  w.write(st, states);
+  const Run r = w.run("--database \"" + w.db.string() + "\" --input \"" + in.string() + "\" --states \"" + st.string() + "\" --output \"" +
+                      out.string() + "\" --labels \"" + labels.string() + "\"");
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.out, Catch::Contains("input rig 'mixamo' mapped onto kinect_v2 and back"));
+  const Motion rep = io::read_bvh(out.string()).motion;
+  REQUIRE(rep.skeleton.joint_count() == s.joint_count());
+  for (int j = 0; j < s.joint_count(); ++j) CHECK(rep.skeleton.joint_name(j) == s.joint_name(j));
+  const double err_in = mean_error_mm(s, broken, truth, first, first + count), err_out = mean_error_mm(s, rep, truth, first, first + count);
+  const double clean = mean_error_mm(s, rep, truth, 20, first - 20);
+  INFO("mean joint error, mm: input " << err_in << ", repaired " << err_out << "; clean frames change by " << clean);
+  CHECK(err_out < 0.5 * err_in);
+  CHECK(clean < 10.0);
+  // The labels are the rig's: the forearm missing in the faulty frames.
+  const std::string text = slurp(labels);
+  CHECK_THAT(text, Catch::StartsWith("frame,joint,label\n0,Hips,"));
+  CHECK_THAT(text, Catch::Contains("\n" + std::to_string(first + 5) + ",LeftForeArm,missing\n"));
+  // And what it wrote goes back in.
+  const fs::path again = w.dir / "again.bvh";
+  const Run b = w.run("--database \"" + w.db.string() + "\" --input \"" + out.string() + "\" --output \"" + again.string() + "\"");
+  INFO(b.err);
+  CHECK(b.exit_code == 0);
+}
+
+TEST_CASE("posegraft-repair --rig-map reads a rig no shipped map fits; several --database folders", "[cli][rig_map]") {
+  Workspace w;
+  const io::BvhFile cmu = io::read_bvh(w.input.string());
+  // The UE mannequin's names with an "x_" before each: no shipped map fits.
+  const Motion m = rig_test_support::renamed(cmu.motion, rig_test_support::ue_names(), "x_", "ball_l", "ball_r");
+  const fs::path in = w.dir / "custom.bvh", map = w.dir / "custom.txt", out = w.dir / "out.bvh";
+  io::write_bvh(in.string(), m, io::default_bvh_layout(m.skeleton));
+  std::string text(builtin_rig_map_text("ue_mannequin"));
+  text.replace(text.find("rig ue_mannequin"), 16, "rig custom");
+  std::string custom;
+  std::istringstream lines(text);
+  for (std::string line; std::getline(lines, line);) {
+    std::istringstream words(line);
+    std::string role, joint, rest;
+    words >> role >> joint;
+    std::getline(words, rest);
+    if (role.empty() || role[0] == '#' || role == "rig" || role == "rest") custom += line + "\n";
+    else {
+      for (std::size_t p = rest.find(" tip "); p != std::string::npos; p = std::string::npos) rest.insert(p + 5, "x_");
+      custom += role + " x_" + joint + rest + "\n";
+    }
+  }
+  w.write(map, custom);
+  const std::string args = "--database \"" + w.db.string() + "\" --input \"" + in.string() + "\" --output \"" + out.string() + "\"";
+  const Run without = w.run(args);
+  CHECK(without.exit_code == 1);
+  CHECK_THAT(without.err, Catch::Contains("custom.bvh") && Catch::Contains("--rig-map FILE"));
+  const Run with = w.run(args + " --rig-map \"" + map.string() + "\"");
+  INFO(with.err);
+  REQUIRE(with.exit_code == 0);
+  CHECK_THAT(with.out, Catch::Contains("input rig 'custom' mapped onto kinect_v2"));
+  // A second folder of another rig joins the database.
+  const fs::path db2 = w.dir / "db2";
+  fs::create_directories(db2);
+  const Motion other = rig_test_support::renamed(io::read_bvh((fs::path(POSEGRAFT_SAMPLE_DATA_DIR) / "cmu" / "10_04.bvh").string()).motion,
+                                                 rig_test_support::mixamo_names(), "", "LeftToeBase", "RightToeBase");
+  io::write_bvh((db2 / "mixamo_10_04.bvh").string(), other, io::default_bvh_layout(other.skeleton));
+  const Run both = w.run(args + " --rig-map \"" + map.string() + "\" --database \"" + db2.string() + "\"");
+  INFO(both.err);
+  REQUIRE(both.exit_code == 0);
+  auto samples = [](const std::string& summary) { return std::stoi(summary.substr(summary.find("database ") + 9)); };
+  CHECK(samples(both.out) > samples(with.out));
+  // A broken map file: its line and field, nothing written.
+  fs::remove(out);
+  w.write(map, "rig custom\npelvis x_pelvis offset 1 2\n");
+  const Run bad = w.run(args + " --rig-map \"" + map.string() + "\"");
+  CHECK(bad.exit_code == 1);
+  CHECK_THAT(bad.err, Catch::Contains("custom.txt:2: field 'offset'"));
+  CHECK_FALSE(fs::exists(out));
+}
+
+TEST_CASE("posegraft-repair: Bandai clips as input and, with CMU's, as the database", "[cli][rig_map][shared]") {
+  const fs::path bandai = fs::path(POSEGRAFT_SHARED_DATA_DIR) / "mocap" / "bandai";
+  if (!fs::is_regular_file(bandai / "dataset-1_walk_normal_002.bvh")) {
+    WARN("../shared/data/mocap/bandai absent: skipped");
+    return;
+  }
+  Workspace w;
+  const fs::path db2 = w.dir / "bandai_db", out = w.dir / "out.bvh", again = w.dir / "again.bvh";
+  fs::create_directories(db2);
+  for (const char* f : {"dataset-1_walk_normal_001.bvh", "dataset-1_run_normal_001.bvh"}) fs::copy_file(bandai / f, db2 / f);
+  const fs::path in = bandai / "dataset-1_walk_normal_002.bvh";
+  const Run r = w.run("--database \"" + w.db.string() + "\" --database \"" + db2.string() + "\" --input \"" + in.string() +
+                      "\" --output \"" + out.string() + "\"");
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK(r.err.empty());  // no database file skipped
+  CHECK_THAT(r.out, Catch::Contains("input rig 'bandai'"));
+  const io::BvhFile src = io::read_bvh(in.string()), rep = io::read_bvh(out.string());
+  REQUIRE(rep.motion.skeleton.joint_count() == src.motion.skeleton.joint_count());  // the same hierarchy
+  for (int j = 0; j < src.motion.skeleton.joint_count(); ++j) {
+    CHECK(rep.motion.skeleton.joint_name(j) == src.motion.skeleton.joint_name(j));
+    CHECK(glm::length(rep.motion.skeleton.offset(j) - src.motion.skeleton.offset(j)) < 1e-6f);
+    CHECK(rep.layout.channels[static_cast<std::size_t>(j)] == src.layout.channels[static_cast<std::size_t>(j)]);
+  }
+  REQUIRE(rep.motion.frame_count() == src.motion.frame_count());
+  const double clean = mean_error_mm(src.motion.skeleton, rep.motion, src.motion, 0, src.motion.frame_count());
+  INFO("a clean Bandai walk changes by " << clean << " mm");
+  CHECK(clean < 10.0);
+  const Run b = w.run("--database \"" + w.db.string() + "\" --input \"" + out.string() + "\" --output \"" + again.string() + "\"");
+  CHECK(b.exit_code == 0);
 }

@@ -6,6 +6,7 @@
 #include <posegraft/posegraft.hpp>
 #include <posegraft/pose_database.hpp>
 #include <posegraft/retarget.hpp>
+#include <posegraft/rig_map.hpp>
 
 #include <algorithm>
 #include <filesystem>
@@ -55,16 +56,20 @@ inline std::vector<std::string> bvh_files(const std::string& dir, const std::vec
 
 /// The motions of `files` expressed on `target`, without their leading conversion frames
 /// (posegraft::conversion_frames: a T-pose and its blend): a file of the same skeleton is used
-/// as it is; another rig is retargeted through its built-in joint map (CMU BVH ->
-/// nite2 / kinect_v2 / azure_kinect). Throws posegraft::Error naming the file when a
-/// file cannot be read or no map exists -- unless `skipped` is given: then such a file
-/// is left out and its error message appended there (a folder of many clips with one
-/// broken file still gives a database).
+/// as it is; another rig is mapped onto a built-in layout through the first rig map that fits
+/// its joint names (`rig_maps`, then posegraft::builtin_rig_maps(): CMU, Bandai, Mixamo, UE
+/// mannequin); onto another target (the CMU rig itself) only the same skeleton fits. Throws
+/// posegraft::Error naming the file when a file cannot be read or mapped -- unless `skipped`
+/// is given: then such a file is left out and its error message appended there (a folder of
+/// many clips with one broken file still gives a database).
 inline std::vector<posegraft::Motion> load_motions_for(const posegraft::Skeleton& target,
                                                        const std::vector<std::string>& files,
-                                                       std::vector<std::string>* skipped = nullptr) {
+                                                       std::vector<std::string>* skipped = nullptr,
+                                                       const std::vector<posegraft::RigMap>& rig_maps = {}) {
   std::vector<posegraft::Motion> motions;
   motions.reserve(files.size());
+  const bool layout = !posegraft::builtin_layout_name(target).empty() &&
+                      posegraft::builtin_layout_name(target) == target.name();
   for (const std::string& f : files) {
     try {
       posegraft::io::BvhFile clip = posegraft::io::read_bvh(f);
@@ -73,13 +78,15 @@ inline std::vector<posegraft::Motion> load_motions_for(const posegraft::Skeleton
         motions.push_back(std::move(clip.motion));
         continue;
       }
-      posegraft::JointMap map;
-      try {
-        map = posegraft::cmu_joint_map(target);
-      } catch (const posegraft::Error& e) {
-        throw posegraft::Error(f, 0, std::string("skeleton differs from the input's and cannot be retargeted: ") + e.what());
-      }
-      motions.push_back(posegraft::retarget(clip.motion, target, map));
+      if (!layout)
+        throw posegraft::Error(f, 0, "skeleton differs from the input's ('" + target.name() +
+                                         "'), and only a built-in layout takes other rigs");
+      const posegraft::RigMap* map = posegraft::rig_map_for(clip.motion.skeleton, rig_maps);
+      if (!map)
+        throw posegraft::Error(f, 0, "skeleton differs from the input's and no rig map fits its joint names (built in: cmu, "
+                                     "bandai, mixamo, ue_mannequin); pass --rig-map FILE (docs/formats.md, \"Rig maps\")");
+      const posegraft::RigAdapter adapter(clip.motion.skeleton, *map, target);
+      motions.push_back(adapter.to_layout(clip.motion));
     } catch (const posegraft::Error& e) {
       if (!skipped) throw;
       skipped->push_back(e.what());
