@@ -332,3 +332,21 @@ TEST_CASE("Rig map text errors name the file, the line and the field", "[rig_map
     CHECK_THROWS_WITH(RigAdapter(bandai, partial, layouts::azure_kinect()), Catch::Contains("no landmark 'eye_left'"));
   }
 }
+
+TEST_CASE("LimitTable::defaults_for: T-pose rigs keep their limits, a non-T-pose rest gets none instead of failing", "[rig_map]") {
+  const Skeleton cmu = io::read_bvh(kCmu + "07_01.bvh").motion.skeleton;
+  for (const Skeleton& s : {cmu, layouts::kinect_v2(), layouts::nite2(), layouts::azure_kinect()}) {
+    const LimitTable t = LimitTable::defaults_for(s);
+    for (int j = 0; j < s.joint_count(); ++j) {
+      INFO(s.name() << " " << s.joint_name(j));
+      CHECK_THAT(t.limit(j).source, !Catch::Contains("not where a T-pose puts it"));
+    }
+  }
+  const std::string dir = bandai_dir();
+  if (dir.empty()) return;
+  // It threw "Neck: reference parallel to the bone axis".
+  const Skeleton bandai = io::read_bvh(dir + "/dataset-1_walk_normal_001.bvh").motion.skeleton;
+  const LimitTable t = LimitTable::defaults_for(bandai);
+  CHECK(t.limit(bandai.index_of("Neck")).kind == LimitKind::free);
+  CHECK_THAT(t.limit(bandai.index_of("Neck")).source, Catch::Contains("not where a T-pose puts it"));
+}

@@ -490,6 +490,25 @@ inline Template ankle() {
 
 enum class Role { none, spine, neck, shoulder, elbow, wrist, hip, knee, ankle };
 
+/// Whether a joint of `role` has its rest bone (unit `axis`) within 60 degrees of where
+/// a T-pose in the body frame puts it: spine and neck up, arms out to their side, legs
+/// down, the foot forward.
+inline bool rests_as_in_tpose(Role role, bool left, const glm::vec3& axis) {
+  glm::vec3 expected(0.f);
+  switch (role) {
+    case Role::spine:
+    case Role::neck: expected = glm::vec3(0.f, 1.f, 0.f); break;
+    case Role::shoulder:
+    case Role::elbow:
+    case Role::wrist: expected = glm::vec3(left ? 1.f : -1.f, 0.f, 0.f); break;
+    case Role::hip:
+    case Role::knee: expected = glm::vec3(0.f, -1.f, 0.f); break;
+    case Role::ankle: expected = glm::vec3(0.f, 0.f, 1.f); break;
+    case Role::none: return true;
+  }
+  return glm::length(axis) > 1e-6f && glm::dot(glm::normalize(axis), expected) > 0.5f;
+}
+
 inline Role role_of(const std::string& skeleton_name, const std::string& n, bool& left) {
   left = false;
   auto is = [&](std::initializer_list<const char*> names) {
@@ -561,6 +580,16 @@ inline LimitTable LimitTable::defaults_for(const Skeleton& s) {
       case Role::knee: t = knee(); break;
       case Role::ankle: t = ankle(); break;
       case Role::none: break;
+    }
+    // The templates are written for a T-pose rest in the body frame. A joint whose rest
+    // bone points elsewhere (a rig whose rest pose is no T-pose, such as the Bandai rig
+    // with every bone along its joint's X axis) is left without a limit: map such a rig
+    // onto a layout first (rig_map.hpp).
+    if (!rests_as_in_tpose(role, left, bone_axis(s, j))) {
+      JointLimit free = table.limit(j);
+      free.source = "no limit: the rest bone is not where a T-pose puts it (map the rig onto a layout, rig_map.hpp)";
+      table.set(j, free);
+      continue;
     }
     const bool midline = s.mirror(j) == j;
     JointLimit l;
