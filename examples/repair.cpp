@@ -200,6 +200,23 @@ Skeleton bvh_skeleton(const std::string& path) {
   return io::parse_bvh(text.substr(0, motion) + "\nMOTION\nFrames: 0\nFrame Time: 0.0333333\n", path).motion.skeleton;
 }
 
+/// `m` with its root's rest OFFSET moved into the root translation (FK unchanged), when
+/// the root has all three position channels in `layout`. Readers differ on a root OFFSET
+/// under position channels: posegraft adds the channels to it, Assimp (and so the glTF
+/// route, docs/formats.md) takes the channels as the position; with OFFSET 0 they agree.
+Motion root_offset_in_channels(const Motion& m, const io::BvhLayout& layout) {
+  int positions = 0;
+  for (const io::BvhChannel c : layout.channels.front()) positions += !io::is_rotation(c);
+  const glm::vec3 offset = m.skeleton.offset(0);
+  if (positions != 3 || offset == glm::vec3(0.f)) return m;
+  std::vector<JointDesc> joints = m.skeleton.joints();
+  joints.front().offset_m = glm::vec3(0.f);
+  Motion out = m;
+  out.skeleton = Skeleton(std::move(joints), m.skeleton.name(), m.source);
+  for (Pose& p : out.frames) p.root_translation_m += offset;
+  return out;
+}
+
 /// Real sensor input has no ground truth: compare raw against repaired on what a
 /// viewer sees -- bone lengths, joint limits, self-penetration, jitter.
 template <class Confidence>
@@ -461,7 +478,7 @@ int run(const Options& o) {
     floor_shift_m = -lowest[k];
     for (Pose& p : repaired.frames) p.root_translation_m.y += static_cast<float>(floor_shift_m);
   }
-  const std::string bvh_text = io::format_bvh(repaired, input.layout);
+  const std::string bvh_text = io::format_bvh(root_offset_in_channels(repaired, input.layout), input.layout);
   std::string html_text;
   if (!o.html.empty()) {
     html_text = io::format_html_player(posegraft_examples::to_player_clip(
