@@ -800,7 +800,13 @@ inline RigAdapter::RigAdapter(const Skeleton& rig, const RigMap& map, const Skel
     d.end_site_m = reference_[static_cast<std::size_t>(j)] * d.end_site_m;
   }
   const Skeleton normalised(std::move(joints), rig.name(), where);
-  retargeter_ = std::make_unique<Retargeter>(normalised, layout, joint_map_for(map, normalised, layout));
+  try {  // the Retargeter names its JointMap; a user reads the map's file
+    retargeter_ = std::make_unique<Retargeter>(normalised, layout, joint_map_for(map, normalised, layout));
+  } catch (const Error& e) {
+    const std::string what = e.what();
+    if (what.find(where) != std::string::npos) throw;
+    throw Error(where, 0, "rig map '" + map.name + "' onto '" + layout.name() + "': " + what);
+  }
   const int t = layout.joint_count();
   anchor_.assign(static_cast<std::size_t>(t), 0);
   owner_.assign(static_cast<std::size_t>(n), -1);

@@ -13,7 +13,7 @@ option(POSEGRAFT_BUILD_FUZZERS "Build the libFuzzer targets of the readers (clan
 set(POSEGRAFT_FUZZ_SECONDS 30 CACHE STRING "Seconds each fuzz_<target> ctest entry fuzzes")
 set(POSEGRAFT_FUZZ_MALLOC_LIMIT_MB 64 CACHE STRING "Largest single allocation (MB) a fuzz input may cause")
 
-set(POSEGRAFT_FUZZ_TARGETS bvh stream_csv kinect2_csv limit_table pose_database states_csv)
+set(POSEGRAFT_FUZZ_TARGETS bvh stream_csv kinect2_csv limit_table pose_database states_csv rig_map)
 
 foreach(target IN LISTS POSEGRAFT_FUZZ_TARGETS)
   add_executable(posegraft-fuzz-regress-${target} fuzz_${target}.cpp corpus_main.cpp)

@@ -15,6 +15,7 @@
 #include <posegraft/limit_table.hpp>
 #include <posegraft/motion.hpp>
 #include <posegraft/pose_database.hpp>
+#include <posegraft/rig_map.hpp>
 
 #include <cstdio>
 #include <cstring>
@@ -303,6 +304,21 @@ void database_seeds() {
 
 }  // namespace
 
+void rig_map_seeds() {
+  for (const char* n : {"cmu", "bandai", "mixamo", "ue_mannequin"})
+    put("rig_map", std::string(n) + ".txt", std::string(builtin_rig_map_text(n)));
+  const std::string cmu(builtin_rig_map_text("cmu"));
+  put("rig_map", "cmu_auto_rest.txt", "rig cmu_auto\nrest auto\n" + cmu.substr(cmu.find("pelvis")));
+  put("rig_map", "bad_no_rig.txt", "pelvis hip\n");
+  put("rig_map", "bad_role.txt", "rig x\nelbow_middle lForeArm\n");
+  put("rig_map", "bad_offset.txt", "rig x\npelvis hip offset 1 nan 0\n");
+  put("rig_map", "bad_options.txt", "rig x\npelvis hip tip\nspine abdomen fraction 0.5\nchest chest roll 999\n");
+  // the CMU map with its hands' tips on the hands themselves: zero-length bones
+  std::string degenerate = cmu;
+  for (std::size_t p = degenerate.find("tip lMid2/end"); p != std::string::npos; p = std::string::npos) degenerate.replace(p, 13, "tip lHand");
+  put("rig_map", "degenerate_tip.txt", degenerate);
+}
+
 int main(int argc, char** argv) {
   if (argc != 2) {
     std::fprintf(stderr, "usage: posegraft-fuzz-make-seeds <corpus folder>\n");
@@ -316,6 +332,7 @@ int main(int argc, char** argv) {
     limit_seeds();
     states_seeds();
     database_seeds();
+    rig_map_seeds();
   } catch (const Error& e) {
     std::fprintf(stderr, "%s\n", e.what());
     return 1;
