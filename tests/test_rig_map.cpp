@@ -259,9 +259,9 @@ TEST_CASE("Bandai clips on the Kinect v2 layout are plausible body poses", "[rig
     CHECK(e < 1e-4f);
     const Motion t = a.to_layout(m);
     int upright = 0;
-    std::vector<float> ankle, hip;
+    std::vector<float> hands_feet, hip;
     for (const Pose& p : t.frames) {
-      for (const char* n : {"AnkleLeft"}) ankle.push_back(math::angle(p.local_rotations[static_cast<std::size_t>(k.index_of(n))]));
+      for (const char* n : {"AnkleLeft", "AnkleRight", "WristLeft", "WristRight", "HandLeft", "HandRight"}) hands_feet.push_back(math::angle(p.local_rotations[static_cast<std::size_t>(k.index_of(n))]));
       for (const char* n : {"HipLeft", "HipRight"}) hip.push_back(math::angle(p.local_rotations[static_cast<std::size_t>(k.index_of(n))]));
       GlobalPose g;
       forward_kinematics(k, p, g);
@@ -272,9 +272,10 @@ TEST_CASE("Bandai clips on the Kinect v2 layout are plausible body poses", "[rig
                  foot < g.positions_m[static_cast<std::size_t>(base)].y - 0.4f;
     }
     CHECK(upright > t.frame_count() * 9 / 10);
-    std::sort(ankle.begin(), ankle.end());
+    std::sort(hands_feet.begin(), hands_feet.end());
     std::sort(hip.begin(), hip.end());
-    WARN(clip << ": local rotation median hip " << hip[hip.size() / 2] * 180.f / math::kPi << " ankle " << ankle[ankle.size() / 2] * 180.f / math::kPi << " deg");
+    WARN(clip << ": local rotation median hip " << hip[hip.size() / 2] * 180.f / math::kPi << ", wrists, hands and ankles " << hands_feet[hands_feet.size() / 2] * 180.f / math::kPi << " deg");
+    CHECK(hands_feet[hands_feet.size() * 9 / 10] < 1.2f);  // a half-turn of a roll left over shows as ~3 rad
     for (const int side : {1, -1}) {
       const float knee = bend_direction_median_deg(t, true, side), elbow = bend_direction_median_deg(t, false, side);
       WARN(clip << (side > 0 ? " left" : " right") << ": knee bend direction median " << knee << " deg, elbow " << elbow
@@ -308,6 +309,7 @@ TEST_CASE("Rig map text errors name the file, the line and the field", "[rig_map
   CHECK_THAT(error_of("rig a\npelvis Hips offset 1 1e300 0\n"), Catch::Contains("field 'offset'"));
   CHECK_THAT(error_of("rig a\npelvis Hips roll 400\n"), Catch::Contains("field 'roll'"));
   CHECK_THAT(error_of("rig a\npelvis Hips fraction 0.5\n"), Catch::Contains("field 'fraction': needs a tip"));
+  CHECK_THAT(error_of("rig a\nrest tpose\npelvis Hips rest_roll 5\n"), Catch::Contains("m.txt:3: field 'rest_roll': only with 'rest auto'"));
   CHECK_THAT(error_of("rig a\npelvis Hips tip X fraction 0\n"), Catch::Contains("field 'fraction'"));
   CHECK_THAT(error_of("rig a\npelvis Hips tip\n"), Catch::Contains("field 'tip'"));
   CHECK_THAT(error_of("rig a\npelvis Hips twist X\n"), Catch::Contains("field 'option'"));

@@ -68,6 +68,9 @@ struct RigLandmark {
   float tip_fraction = 1.f;  ///< how far towards the tip (0.5 = half way)
   glm::vec3 offset_m{0.f};   ///< added to the point: metres, body frame of the T-pose (+Y up, +Z forward, +X left)
   float roll_rad = 0.f;      ///< roll about the layout bone this landmark turns (JointMapEntry::roll_rad)
+  /// "rest auto" only: turns the joint's T-pose frame about its bone (radians), which the
+  /// joints below it on a straight limb inherit: the rig's own roll convention.
+  float rest_roll_rad = 0.f;
   int line = 0;              ///< line in the map's text, for messages
 };
 
@@ -236,12 +239,13 @@ ear_left       Head  offset 0.075 0.07 0
 ear_right      Head  offset -0.075 0.07 0
 collar_left    Shoulder_L
 collar_right   Shoulder_R
-# rolls onto the layouts' hinge planes: the rig's elbows and knees are exact hinges, and
-# these rolls put every bend in the layout's plane (docs/formats.md, "Rig maps")
-shoulder_left  UpperArm_L  roll 90
-shoulder_right UpperArm_R  roll 90
-elbow_left     LowerArm_L  roll 90
-elbow_right    LowerArm_R  roll 90
+# the rig's roll about its limb bones (rest_roll, inherited down each straight limb): the
+# rig's elbows and knees are exact hinges, and these put every bend in the layouts' hinge
+# plane (docs/formats.md, "Rig maps")
+shoulder_left  UpperArm_L  rest_roll -90
+shoulder_right UpperArm_R  rest_roll -90
+elbow_left     LowerArm_L
+elbow_right    LowerArm_R
 wrist_left     Hand_L
 wrist_right    Hand_R
 # the rig has no fingers: palm, finger tip and thumb tip of a palm-down T-pose hand
@@ -252,9 +256,9 @@ hand_tip_right Hand_R  offset -0.184 0 0
 thumb_left     Hand_L  offset 0.064 0 0.064
 thumb_right    Hand_R  offset -0.064 0 0.064
 hip_left       UpperLeg_L
-hip_right      UpperLeg_R  roll 180
+hip_right      UpperLeg_R  rest_roll 180
 knee_left      LowerLeg_L
-knee_right     LowerLeg_R  roll 180
+knee_right     LowerLeg_R
 ankle_left     Foot_L
 ankle_right    Foot_R
 foot_left      Toes_L
@@ -459,7 +463,7 @@ inline RigMap parse_rig_map(std::string_view text, const std::string& name) {
     l.role = key;
     l.joint = words[1];
     l.line = line_no;
-    bool have_tip = false, have_fraction = false, have_offset = false, have_roll = false;
+    bool have_tip = false, have_fraction = false, have_offset = false, have_roll = false, have_rest_roll = false;
     auto number = [&](std::size_t i, const char* field, double limit) {
       if (i >= words.size()) throw Error(name, line_no, std::string("field '") + field + "': missing number");
       double v = 0.0;
@@ -496,8 +500,13 @@ inline RigMap parse_rig_map(std::string_view text, const std::string& name) {
         once(have_roll);
         l.roll_rad = static_cast<float>(number(i + 1, "roll", 180.0)) * 3.14159265358979f / 180.f;
         i += 2;
+      } else if (opt == "rest_roll") {
+        once(have_rest_roll);
+        if (m.rest != RigRest::automatic) throw Error(name, line_no, "field 'rest_roll': only with 'rest auto' (given before the landmarks)");
+        l.rest_roll_rad = static_cast<float>(number(i + 1, "rest_roll", 180.0)) * 3.14159265358979f / 180.f;
+        i += 2;
       } else {
-        throw Error(name, line_no, "field 'option': expected tip, fraction, offset or roll, got " + quote(opt));
+        throw Error(name, line_no, "field 'option': expected tip, fraction, offset, roll or rest_roll, got " + quote(opt));
       }
     }
     if (have_fraction && !have_tip) throw Error(name, line_no, "field 'fraction': needs a tip");
@@ -776,6 +785,8 @@ inline std::vector<glm::quat> auto_reference(const Skeleton& rig, const RigMap& 
       const glm::vec3 d = ref[ju] * (target - pj);
       if (!detail::usable_direction(d)) continue;  // a zero-length bone keeps its parent's frame
       ref[ju] = math::normalize_or_identity(math::rotation_between(glm::normalize(d), glm::normalize(rule.direction)) * ref[ju]);
+      const RigLandmark* l = map.find(rule.from);
+      if (l->rest_roll_rad != 0.f) ref[ju] = math::normalize_or_identity(math::from_axis_angle(glm::normalize(rule.direction), l->rest_roll_rad) * ref[ju]);
       break;
     }
   }
