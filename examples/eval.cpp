@@ -57,7 +57,7 @@ constexpr double kRadToDeg = 180.0 / math::kPiD;
 
 const char* const kUsage =
     "usage: posegraft-eval [--out DIR] [--data DIR] [--kinect DIR] [--layout cmu|kinect_v2] [--quick]\n"
-    "         [--subjects S1,S2,...] [--max-clip-seconds S] [--max-clips-per-subject N] [--no-kinect]\n"
+    "         [--subjects S1,S2,...] [--max-clip-seconds S] [--max-clips-per-subject N] [--no-kinect] [--faults-on DIR]\n"
     "         [--seed N] [--events-per-second R] [--faults TYPE[:WEIGHT],...] [--min-duration S] [--max-duration S]\n"
     "         [--gap S] [--lead-in S] [--jitter-deg D] [--hyperextension-deg MIN,MAX] [--twist-flip-deg MIN,MAX]\n"
     "         [--corrupt-threshold-deg D] [--drop-frames P] [--rom-threshold-deg D] [--penetration-threshold-m M]\n"
@@ -72,6 +72,7 @@ struct UsageError {
 struct Options {
   std::string out = "eval-output";
   std::string data, kinect;
+  std::string faults_on;  // cross-dataset: faults on the (rig-mapped) clips of this folder, database = every clip of --data
   std::string layout = "cmu";
   bool quick = false;
   bool kinect_part = true;
@@ -152,6 +153,7 @@ Options parse_options(int argc, char** argv) {
       if (o.layout != "cmu" && o.layout != "kinect_v2") throw UsageError{"--layout: expected cmu or kinect_v2"};
     } else if (a == "--quick") o.quick = true;
     else if (a == "--no-kinect") o.kinect_part = false;
+    else if (a == "--faults-on") o.faults_on = value();
     else if (a == "--quiet") o.quiet = true;
     else if (a == "--search-work-limit") {
       const double v = parse_number(a, value());
@@ -217,6 +219,12 @@ Options parse_options(int argc, char** argv) {
     } else if (a == "--help" || a == "-h") throw UsageError{"help"};
     else if (a == "--version") throw UsageError{"version"};
     else throw UsageError{"unknown option '" + a + "'"};
+  }
+  if (!o.faults_on.empty()) {  // another rig reaches the database only through a layout
+    if (o.layout == "cmu" && std::find(argv + 1, argv + argc, std::string("--layout")) != argv + argc)
+      throw UsageError{"--faults-on runs on the kinect_v2 layout: leave out --layout cmu"};
+    o.layout = "kinect_v2";
+    if (!o.subjects.empty()) throw UsageError{"--faults-on and --subjects: the held-out clips are those of --faults-on"};
   }
   if (o.data.empty()) o.data = exists_dir("../shared/data/mocap/cmu") ? "../shared/data/mocap/cmu" : "examples/data/cmu";
   if (o.kinect.empty())
@@ -341,6 +349,24 @@ std::vector<Clip> retarget_clips(const std::vector<Clip>& clips, const Skeleton&
     out.push_back(std::move(r));
   }
   return out;
+}
+
+/// Every clip of `dir` whose rig a rig map fits (rig_map.hpp: CMU, Bandai, Mixamo, UE
+/// mannequin), mapped onto `target` without conversion frames, at `rate_hz`; all of subject
+/// `subject` (the cross-dataset axis of --faults-on).
+std::vector<Clip> load_mapped_clips(const std::string& dir, const Skeleton& target, double rate_hz, const std::string& subject) {
+  std::vector<Clip> clips;
+  for (const std::string& f : ex::bvh_files(dir)) {
+    const std::vector<Motion> mapped = ex::load_motions_for(target, {f});
+    if (mapped.front().frames.size() < 8) continue;
+    Clip c;
+    c.name = fs::path(f).stem().string();
+    c.subject = subject;
+    c.truth = resample(mapped.front(), rate_hz);
+    clips.push_back(std::move(c));
+  }
+  if (clips.empty()) throw Error(dir, 0, "--faults-on: no usable .bvh files");
+  return clips;
 }
 
 std::vector<Motion> copy_motions(const std::vector<const Motion*>& motions) {
@@ -1385,6 +1411,9 @@ Report write_report(const Options& o, const Context& cx, const Results& r, const
         "Position error = mean over the joints with data of |FK(output) - FK(truth)|, root translation excluded. "
         "A frame is faulty when any joint is corrupted (missing, or more than "
      << Numbers::fmt(o.faults.corrupt_threshold_rad * kRadToDeg, 0) << " degrees from the truth).\n\n";
+  if (!o.faults_on.empty())
+    md << "Cross-dataset (`--faults-on " << o.faults_on << "`): the one held-out subject is that folder's clips, mapped onto the Kinect v2 "
+          "layout by their rig map (rig_map.hpp); the database holds every clip of `" << o.data << "`.\n\n";
   md << "Faults: seed " << o.seed << ", " << Numbers::fmt(o.faults.events_per_second, 2) << " events/s, durations "
      << Numbers::fmt(o.faults.min_duration_s, 2) << "-" << Numbers::fmt(o.faults.max_duration_s, 2) << " s, gap "
      << Numbers::fmt(o.faults.gap_s, 2) << " s, lead-in " << Numbers::fmt(o.faults.lead_in_s, 2) << " s, jitter "
@@ -1776,7 +1805,17 @@ int run(const Options& o) {
   std::vector<Clip> kinect_clips;
   const bool kinect_layout = o.layout == "kinect_v2";
   if (kinect_layout || o.kinect_part) kinect_clips = retarget_clips(cmu, layouts::kinect_v2());
-  const std::vector<Clip>& clips = kinect_layout ? kinect_clips : cmu;
+  std::vector<Clip>& clips = kinect_layout ? kinect_clips : cmu;
+  // --faults-on: that folder's clips are the only held-out subject; the database of its
+  // one fold holds every clip of --data (a subject name no CMU file has).
+  Options eo = o;
+  if (!o.faults_on.empty()) {
+    fs::path folder = fs::path(o.faults_on).lexically_normal();
+    if (folder.filename().empty()) folder = folder.parent_path();
+    const std::string subject = "faults-on:" + folder.filename().string();
+    for (Clip& c : load_mapped_clips(o.faults_on, layouts::kinect_v2(), o.rate_hz, subject)) clips.push_back(std::move(c));
+    eo.subjects = {subject};
+  }
   // The real Kinect v2 recordings run at 30 fps: their database too, whatever --rate says.
   std::vector<Clip> kinect_30;
   if (o.kinect_part && o.rate_hz != 30.0) kinect_30 = retarget_clips(load_cmu_clips(o.data, 30.0), layouts::kinect_v2());
@@ -1785,7 +1824,7 @@ int run(const Options& o) {
     std::fprintf(stderr, "[posegraft-eval] %zu clips from %s, skeleton %s (%d joints), %.1f s to load\n", clips.size(), o.data.c_str(),
                  cx.skeleton.name().c_str(), cx.skeleton.joint_count(), seconds_since(start));
   auto results = std::make_unique<Results>();
-  run_loso(o, cx, clips, *results);
+  run_loso(eo, cx, clips, *results);
   std::unique_ptr<KinectPart> kinect;
   if (o.kinect_part) {
     const auto t0 = Clock::now();
@@ -1793,7 +1832,7 @@ int run(const Options& o) {
     if (!o.quiet) std::fprintf(stderr, "[posegraft-eval] Kinect v2 recordings: %zu, %.1f s\n", kinect->recordings.size(), seconds_since(t0));
   }
   const fs::path out_dir(o.out);
-  const Report report = write_report(o, cx, *results, kinect.get(), seconds_since(start), out_dir);
+  const Report report = write_report(eo, cx, *results, kinect.get(), seconds_since(start), out_dir);
   write_file(out_dir / "report.md", report.markdown);
   write_file(out_dir / "numbers.tsv", report.numbers);
   if (!o.trace_clip.empty()) {
