@@ -352,3 +352,36 @@ TEST_CASE("LimitTable::defaults_for: T-pose rigs keep their limits, a non-T-pose
   CHECK(t.limit(bandai.index_of("Neck")).kind == LimitKind::free);
   CHECK_THAT(t.limit(bandai.index_of("Neck")).source, Catch::Contains("not where a T-pose puts it"));
 }
+
+TEST_CASE("Round trip over every shared clip (a measurement, docs/formats.md)", "[.measure][rig_map]") {
+  // build/bin/posegraft-test-rig_map "[.measure]": every frame of the shared CMU clips (as
+  // the CMU rig and renamed as Mixamo and UE mannequin rigs) and of the Bandai clips, onto
+  // each built-in layout and back. Prints the largest joint displacement.
+  const std::string cmu_dir = test_support::shared_cmu_dir(), bandai = bandai_dir();
+  if (cmu_dir.empty() && bandai.empty()) {
+    WARN("../shared/data absent: nothing measured");
+    return;
+  }
+  std::map<std::string, std::pair<float, long long>> worst;  // rig -> max m, frames
+  auto measure = [&](const Motion& m) {
+    for (const Skeleton& layout : {layouts::kinect_v2(), layouts::nite2(), layouts::azure_kinect()}) {
+      const RigAdapter a(m.skeleton, *rig_map_for(m.skeleton), layout);
+      auto& w = worst[a.map().name + " via " + layout.name()];
+      w.first = std::max(w.first, round_trip_m(a, m, 1));
+      w.second += m.frame_count();
+    }
+  };
+  if (!cmu_dir.empty())
+    for (const std::string& f : test_support::sorted_files(cmu_dir, ".bvh")) {
+      const Motion cmu = io::read_bvh(f).motion;
+      measure(cmu);
+      measure(renamed(cmu, mixamo_names(), "mixamorig:", "LeftToeBase", "RightToeBase"));
+      measure(renamed(cmu, ue_names(), "", "ball_l", "ball_r"));
+    }
+  if (!bandai.empty())
+    for (const std::string& f : test_support::sorted_files(bandai, ".bvh")) measure(io::read_bvh(f).motion);
+  for (const auto& [name, w] : worst) {
+    WARN(name << ": " << w.second << " frames, round trip at most " << w.first * 1000.f << " mm");
+    CHECK(w.first < 1e-4f);
+  }
+}
