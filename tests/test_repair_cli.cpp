@@ -901,6 +901,9 @@ TEST_CASE("posegraft-repair --rig-map reads a rig no shipped map fits; several -
     }
   }
   w.write(map, custom);
+  const Run help = w.run("--help");
+  CHECK(help.exit_code == 0);
+  CHECK_THAT(help.out, Catch::Contains("[--rig-map FILE ...]") && Catch::Contains("[--database DIR ...]"));
   const std::string args = "--database \"" + w.db.string() + "\" --input \"" + in.string() + "\" --output \"" + out.string() + "\"";
   const Run without = w.run(args);
   CHECK(without.exit_code == 1);
