@@ -36,7 +36,7 @@
 #include <posegraft/pose_database.hpp>
 #include <posegraft/replacement_solver.hpp>
 #include <posegraft/retarget.hpp>
-#include <posegraft/detail/search_flann.hpp>
+#include <posegraft/search_flann.hpp>
 
 #include <algorithm>
 #include <chrono>

@@ -1,6 +1,6 @@
 // ReplacementSolver: Eq. 1 / Eq. 2 on real CMU data retargeted to Kinect v2; every
 // accelerated search against the brute-force reference; top-k; no allocation.
-#include <posegraft/detail/search_flann.hpp>
+#include <posegraft/search_flann.hpp>
 #include <posegraft/io/bvh.hpp>
 #include <posegraft/layouts.hpp>
 #include <posegraft/pose_database.hpp>
@@ -272,7 +272,7 @@ TEST_CASE("Default search over several leaf sizes, splits, branchings and traver
 }
 
 TEST_CASE("Box and byte-row lower bounds never exceed a sample's distance (every box storage)", "[solver][kernel]") {
-  // The exactness argument of detail/search.hpp, checked directly: for every sample
+  // The exactness argument of search.hpp, checked directly: for every sample
   // and every node above it, the bound the search prunes with is <= the distance the
   // brute force computes (strictly below for the coded bounds, which keep a margin).
   const Data& d = data();
@@ -494,7 +494,7 @@ TEST_CASE("solve() allocates nothing", "[solver][alloc]") {
   // the counter is live: a vector allocates
   std::vector<int> v(10);
   CHECK(g_allocations.load() > after);
-  // FLANN allocates inside every query (documented in detail/search_flann.hpp).
+  // FLANN allocates inside every query (documented in search_flann.hpp).
   ReplacementSolver<FlannCandidateSearch> flann(d.db);
   const long long f0 = g_allocations.load();
   flann.solve(queries.front().query, res);

@@ -27,7 +27,7 @@
 // Thread safety: every object keeps per-stream state; use one per stream.
 #pragma once
 
-#include <posegraft/detail/math.hpp>
+#include <posegraft/math.hpp>
 #include <posegraft/pose.hpp>
 #include <posegraft/pose_database.hpp>
 #include <posegraft/replacement_solver.hpp>

@@ -20,9 +20,9 @@
 #pragma once
 
 #include "posegraft/config.hpp"
-#include "posegraft/detail/math.hpp"
 #include "posegraft/joint_confidence.hpp"
 #include "posegraft/limit_table.hpp"
+#include "posegraft/math.hpp"
 #include "posegraft/pose.hpp"
 #include "posegraft/skeleton.hpp"
 

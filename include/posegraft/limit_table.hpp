@@ -56,9 +56,9 @@
 #pragma once
 
 #include "posegraft/config.hpp"
-#include "posegraft/detail/math.hpp"
 #include "posegraft/error.hpp"
 #include "posegraft/io/text_file.hpp"
+#include "posegraft/math.hpp"
 #include "posegraft/motion.hpp"
 #include "posegraft/pose.hpp"
 #include "posegraft/skeleton.hpp"

@@ -6,8 +6,8 @@
 // Thread safety: a const Motion may be read concurrently.
 #pragma once
 
-#include "posegraft/detail/math.hpp"
 #include "posegraft/error.hpp"
+#include "posegraft/math.hpp"
 #include "posegraft/pose.hpp"
 #include "posegraft/skeleton.hpp"
 

@@ -58,11 +58,11 @@
 
 #include "posegraft/body_model.hpp"
 #include "posegraft/config.hpp"
-#include "posegraft/detail/math.hpp"
 #include "posegraft/integrator.hpp"
 #include "posegraft/joint_confidence.hpp"
 #include "posegraft/limbs.hpp"
 #include "posegraft/limit_table.hpp"
+#include "posegraft/math.hpp"
 #include "posegraft/pose.hpp"
 #include "posegraft/pose_database.hpp"
 #include "posegraft/replacement_solver.hpp"

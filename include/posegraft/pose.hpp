@@ -10,7 +10,7 @@
 #pragma once
 
 #include "posegraft/config.hpp"
-#include "posegraft/detail/math.hpp"
+#include "posegraft/math.hpp"
 #include "posegraft/skeleton.hpp"
 
 #include <glm/glm.hpp>

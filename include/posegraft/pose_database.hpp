@@ -71,8 +71,8 @@
 
 #include "posegraft/config.hpp"
 #include "posegraft/detail/atomic_file.hpp"
-#include "posegraft/detail/math.hpp"
 #include "posegraft/error.hpp"
+#include "posegraft/math.hpp"
 #include "posegraft/motion.hpp"
 #include "posegraft/pose.hpp"
 #include "posegraft/skeleton.hpp"

@@ -24,9 +24,9 @@
 // of r_{t-1} (or of p when there is no previous output), so the avatar keeps facing
 // where it faced. The root translation is always the input's.
 //
-// Search policy (template parameter, see detail/search.hpp): BoxTreeSearch (default,
+// Search policy (template parameter, see search.hpp): BoxTreeSearch (default,
 // exact), BruteForceSearch (reference), RunBoxSearch (exact, Motion Matching boxes),
-// FlannSeededBoxTreeSearch / FlannCandidateSearch (detail/search_flann.hpp).
+// FlannSeededBoxTreeSearch / FlannCandidateSearch (search_flann.hpp).
 // Warm start: the previous solve's matches and their successors are evaluated first
 // (the exact search then prunes against a near-final bound); reset() forgets them.
 //
@@ -40,10 +40,10 @@
 #pragma once
 
 #include "posegraft/config.hpp"
-#include "posegraft/detail/math.hpp"
-#include "posegraft/detail/search.hpp"
+#include "posegraft/math.hpp"
 #include "posegraft/pose.hpp"
 #include "posegraft/pose_database.hpp"
+#include "posegraft/search.hpp"
 
 #include <array>
 #include <cmath>

@@ -7,7 +7,7 @@
 //
 // Rest pose: all local rotations identity. For the built-in sensor layouts and the
 // CMU BVH skeleton that rest pose is a T-pose in posegraft's body frame (+Y up,
-// facing +Z, left = +X; see detail/math.hpp).
+// facing +Z, left = +X; see math.hpp).
 //
 // Thread safety: a const Skeleton may be read from any number of threads.
 // Construction and assignment are not thread-safe against concurrent readers.

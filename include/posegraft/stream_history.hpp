@@ -38,11 +38,11 @@
 #pragma once
 
 #include "posegraft/config.hpp"
-#include "posegraft/detail/math.hpp"
-#include "posegraft/detail/search.hpp"
+#include "posegraft/math.hpp"
 #include "posegraft/pose.hpp"
 #include "posegraft/pose_database.hpp"
 #include "posegraft/replacement_solver.hpp"
+#include "posegraft/search.hpp"
 
 #include <algorithm>
 #include <array>

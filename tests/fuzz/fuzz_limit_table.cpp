@@ -11,7 +11,7 @@
 // Rejected input: posegraft::Error naming the input.
 #include "fuzz_support.hpp"
 
-#include <posegraft/detail/math.hpp>
+#include <posegraft/math.hpp>
 #include <posegraft/limit_table.hpp>
 
 #include <vector>

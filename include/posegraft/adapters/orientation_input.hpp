@@ -58,8 +58,8 @@
 #include "posegraft/adapters/positions_to_rotations.hpp"
 #include "posegraft/adapters/sensor_space.hpp"
 #include "posegraft/config.hpp"
-#include "posegraft/detail/math.hpp"
 #include "posegraft/error.hpp"
+#include "posegraft/math.hpp"
 #include "posegraft/pose.hpp"
 #include "posegraft/skeleton.hpp"
 

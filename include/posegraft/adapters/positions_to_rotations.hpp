@@ -70,8 +70,8 @@
 
 #include "posegraft/adapters/sensor_space.hpp"
 #include "posegraft/config.hpp"
-#include "posegraft/detail/math.hpp"
 #include "posegraft/error.hpp"
+#include "posegraft/math.hpp"
 #include "posegraft/pose.hpp"
 #include "posegraft/skeleton.hpp"
 

@@ -48,11 +48,11 @@
 #pragma once
 
 #include "posegraft/config.hpp"
-#include "posegraft/detail/math.hpp"
 #include "posegraft/error.hpp"
 #include "posegraft/joint_confidence.hpp"
 #include "posegraft/limbs.hpp"
 #include "posegraft/limit_table.hpp"
+#include "posegraft/math.hpp"
 #include "posegraft/motion.hpp"
 #include "posegraft/pose.hpp"
 #include "posegraft/skeleton.hpp"
