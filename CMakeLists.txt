@@ -19,51 +19,65 @@ endif()
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
-# --- dependencies (Debian: libglm-dev, libflann-dev, liblz4-dev) ------------------
+# --- dependencies (Debian: libglm-dev; optional libflann-dev, liblz4-dev) ----------
 find_package(glm CONFIG REQUIRED)
-find_package(flann CONFIG REQUIRED)
-# FLANN's C++ API is header-only, but its serialisation code calls LZ4 and Debian's
-# flann config does not say so. posegraft::flann carries FLANN's include directory
-# and the LZ4 link dependency, so that users never have to know. The same block is
-# written into the installed package config.
-set(POSEGRAFT_DEPS_BLOCK [=[
+# FLANN is optional: only detail/search_flann.hpp (the FLANN-backed search policies the
+# benchmarks compare) uses it, and nothing the umbrella header includes does. Its C++ API
+# is header-only, but its serialisation code calls LZ4 and Debian's flann config does not
+# say so. posegraft::flann carries FLANN's include directory and the LZ4 link dependency;
+# link it beside posegraft::posegraft to use search_flann.hpp. The same block is written
+# into the installed package config. This project's tests and benchmarks need it.
+set(POSEGRAFT_FLANN_BLOCK [=[
 if(NOT TARGET posegraft::flann)
+  find_package(flann CONFIG QUIET)
   find_library(POSEGRAFT_LZ4_LIBRARY NAMES lz4 liblz4)
-  if(NOT POSEGRAFT_LZ4_LIBRARY)
-    message(FATAL_ERROR "posegraft: liblz4 not found (FLANN needs it at link time; on Debian: apt-get install liblz4-dev)")
+  if(flann_FOUND AND TARGET flann::flann_cpp AND POSEGRAFT_LZ4_LIBRARY)
+    get_target_property(_posegraft_flann_include flann::flann_cpp INTERFACE_INCLUDE_DIRECTORIES)
+    add_library(posegraft::flann INTERFACE IMPORTED GLOBAL)
+    set_target_properties(posegraft::flann PROPERTIES
+      INTERFACE_INCLUDE_DIRECTORIES "${_posegraft_flann_include}"
+      INTERFACE_LINK_LIBRARIES "${POSEGRAFT_LZ4_LIBRARY}")
+    unset(_posegraft_flann_include)
   endif()
-  get_target_property(_posegraft_flann_include flann::flann_cpp INTERFACE_INCLUDE_DIRECTORIES)
-  add_library(posegraft::flann INTERFACE IMPORTED GLOBAL)
-  set_target_properties(posegraft::flann PROPERTIES
-    INTERFACE_INCLUDE_DIRECTORIES "${_posegraft_flann_include}"
-    INTERFACE_LINK_LIBRARIES "${POSEGRAFT_LZ4_LIBRARY}")
-  unset(_posegraft_flann_include)
 endif()
 ]=])
-cmake_language(EVAL CODE "${POSEGRAFT_DEPS_BLOCK}")
+cmake_language(EVAL CODE "${POSEGRAFT_FLANN_BLOCK}")
+if(NOT TARGET posegraft::flann AND POSEGRAFT_TOP_LEVEL AND (POSEGRAFT_BUILD_TESTS OR POSEGRAFT_BUILD_BENCH))
+  message(FATAL_ERROR "posegraft: the tests and benchmarks need FLANN and LZ4 "
+                      "(on Debian: apt-get install libflann-dev liblz4-dev)")
+endif()
 
 # --- the library ----------------------------------------------------------------
+# posegraft::posegraft: the runtime and setup headers (posegraft.hpp and what it includes).
 add_library(posegraft INTERFACE)
 add_library(posegraft::posegraft ALIAS posegraft)
 target_compile_features(posegraft INTERFACE cxx_std_17)
 target_include_directories(posegraft INTERFACE
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(posegraft INTERFACE glm::glm posegraft::flann)
+target_link_libraries(posegraft INTERFACE glm::glm)
+
+# posegraft::tools: what the tools are made of and an engine never needs (posegraft/tools.hpp:
+# the HTML player, the fault injector, the error metric, posegraft-repair's STATES/LABELS
+# tables). Same include directory; a separate target so that linking it says so.
+add_library(posegraft_tools INTERFACE)
+add_library(posegraft::tools ALIAS posegraft_tools)
+set_target_properties(posegraft_tools PROPERTIES EXPORT_NAME tools)
+target_link_libraries(posegraft_tools INTERFACE posegraft)
 
 # --- install + find_package(posegraft) -------------------------------------------
 if(POSEGRAFT_INSTALL)
   set(POSEGRAFT_CMAKE_DIR ${CMAKE_INSTALL_DATADIR}/cmake/posegraft)
   install(DIRECTORY include/posegraft DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-  install(TARGETS posegraft EXPORT posegraft-targets)
+  install(TARGETS posegraft posegraft_tools EXPORT posegraft-targets)
   install(EXPORT posegraft-targets NAMESPACE posegraft:: DESTINATION ${POSEGRAFT_CMAKE_DIR})
   file(CONFIGURE OUTPUT ${PROJECT_BINARY_DIR}/posegraft-config.cmake CONTENT [=[
 # posegraft package configuration (generated)
 include(CMakeFindDependencyMacro)
 find_dependency(glm CONFIG)
-find_dependency(flann CONFIG)
-@POSEGRAFT_DEPS_BLOCK@
 include("${CMAKE_CURRENT_LIST_DIR}/posegraft-targets.cmake")
+# Optional: posegraft::flann, for posegraft/detail/search_flann.hpp (FLANN + LZ4).
+@POSEGRAFT_FLANN_BLOCK@
 ]=] @ONLY)
   write_basic_package_version_file(${PROJECT_BINARY_DIR}/posegraft-config-version.cmake
     COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)

@@ -5,7 +5,7 @@ foreach(src IN LISTS POSEGRAFT_BENCH_SOURCES)
   get_filename_component(name ${src} NAME_WE)
   string(REPLACE "_" "-" exe posegraft-bench-${name})
   add_executable(${exe} ${src})
-  target_link_libraries(${exe} PRIVATE posegraft::posegraft)
+  target_link_libraries(${exe} PRIVATE posegraft::tools posegraft::flann)
   target_compile_options(${exe} PRIVATE -Wall -Wextra)
   target_compile_definitions(${exe} PRIVATE
     POSEGRAFT_SAMPLE_DATA_DIR="${POSEGRAFT_SAMPLE_DATA_DIR}"

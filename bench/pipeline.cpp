@@ -28,6 +28,7 @@
 // input above). The times, frame counts, errors and work figures pool every stream; the
 // baseline runs on stream 0's frames. For the peak memory of N people (docs/benchmarks.md).
 #include <posegraft/posegraft.hpp>
+#include <posegraft/tools.hpp>
 
 #include <algorithm>
 #include <array>

@@ -6,7 +6,7 @@ find_package(Catch2 2 CONFIG REQUIRED)
 set(POSEGRAFT_TEST_WARNINGS -Wall -Wextra -Wpedantic -Werror)
 
 add_library(posegraft_catch_main STATIC catch_main.cpp)
-target_link_libraries(posegraft_catch_main PUBLIC Catch2::Catch2 posegraft::posegraft)
+target_link_libraries(posegraft_catch_main PUBLIC Catch2::Catch2 posegraft::tools posegraft::flann)
 target_compile_options(posegraft_catch_main PRIVATE ${POSEGRAFT_TEST_WARNINGS})
 target_compile_definitions(posegraft_catch_main PUBLIC
   POSEGRAFT_SAMPLE_DATA_DIR="${POSEGRAFT_SAMPLE_DATA_DIR}"
@@ -32,7 +32,7 @@ target_link_libraries(posegraft-test-pipeline_model PRIVATE Threads::Threads)
 # A measurement tool beside the tests (tests/tools): the tests' protocol headers and data.
 function(posegraft_test_tool name source)
   add_executable(${name} ${source})
-  target_link_libraries(${name} PRIVATE posegraft::posegraft)
+  target_link_libraries(${name} PRIVATE posegraft::tools)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE
     POSEGRAFT_SAMPLE_DATA_DIR="${POSEGRAFT_SAMPLE_DATA_DIR}" POSEGRAFT_SHARED_DATA_DIR="${POSEGRAFT_SHARED_DATA_DIR}")
@@ -95,11 +95,11 @@ foreach(header IN LISTS POSEGRAFT_PUBLIC_HEADERS)
   list(APPEND hygiene_sources ${tu})
 endforeach()
 add_library(posegraft_header_hygiene OBJECT ${hygiene_sources})
-target_link_libraries(posegraft_header_hygiene PRIVATE posegraft::posegraft)
+target_link_libraries(posegraft_header_hygiene PRIVATE posegraft::tools posegraft::flann)
 target_compile_options(posegraft_header_hygiene PRIVATE ${POSEGRAFT_TEST_WARNINGS})
 
 add_executable(posegraft-test-odr odr/odr_a.cpp odr/odr_b.cpp $<TARGET_OBJECTS:posegraft_header_hygiene>)
-target_link_libraries(posegraft-test-odr PRIVATE posegraft::posegraft)
+target_link_libraries(posegraft-test-odr PRIVATE posegraft::tools posegraft::flann)
 target_compile_options(posegraft-test-odr PRIVATE ${POSEGRAFT_TEST_WARNINGS})
 add_test(NAME header_hygiene_odr COMMAND posegraft-test-odr)
 

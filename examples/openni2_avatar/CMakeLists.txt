@@ -29,7 +29,7 @@ target_include_directories(posegraft_openni2 SYSTEM INTERFACE ${POSEGRAFT_OPENNI
 target_link_libraries(posegraft_openni2 INTERFACE ${POSEGRAFT_OPENNI2_LIBRARY})
 
 add_executable(posegraft-openni2-avatar openni2_avatar.cpp)
-target_link_libraries(posegraft-openni2-avatar PRIVATE posegraft::posegraft posegraft_openni2)
+target_link_libraries(posegraft-openni2-avatar PRIVATE posegraft::tools posegraft_openni2)
 target_compile_options(posegraft-openni2-avatar PRIVATE -Wall -Wextra)
 if(POSEGRAFT_NITE2_INCLUDE_DIR AND POSEGRAFT_NITE2_LIBRARY)
   # openni2.hpp compiles its NiTE2 part when <NiTE.h> is on the include path.
@@ -46,7 +46,7 @@ endif()
 if(POSEGRAFT_BUILD_TESTS)
   find_package(Catch2 2 CONFIG REQUIRED)
   add_executable(posegraft-test-openni2_playback test_openni2_playback.cpp ${PROJECT_SOURCE_DIR}/tests/catch_main.cpp)
-  target_link_libraries(posegraft-test-openni2_playback PRIVATE Catch2::Catch2 posegraft::posegraft posegraft_openni2)
+  target_link_libraries(posegraft-test-openni2_playback PRIVATE Catch2::Catch2 posegraft::tools posegraft_openni2)
   target_compile_definitions(posegraft-test-openni2_playback PRIVATE POSEGRAFT_SAMPLE_DATA_DIR="${POSEGRAFT_SAMPLE_DATA_DIR}")
   target_compile_options(posegraft-test-openni2_playback PRIVATE -Wall -Wextra -Wpedantic -Werror)
   add_test(NAME openni2_playback COMMAND posegraft-test-openni2_playback --order rand --rng-seed 20261213)

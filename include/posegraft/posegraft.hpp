@@ -1,12 +1,14 @@
-// posegraft/posegraft.hpp -- umbrella header: every public stage, in the order of
-// the method (paper Fig. 1). The optional NiTE2 adapter (adapters/openni2.hpp) is
-// not included: include it yourself where NiTE2 is available.
+// posegraft/posegraft.hpp -- umbrella header: every runtime and setup header, in the
+// order of the method (paper Fig. 1); what an engine includes. Not included: the tools'
+// headers (posegraft/tools.hpp, target posegraft::tools), the optional NiTE2 adapter
+// (adapters/openni2.hpp, where NiTE2 is available) and the optional FLANN-backed search
+// (search_flann.hpp, target posegraft::flann).
 #pragma once
 
 // Vocabulary
 #include "posegraft/config.hpp"
 #include "posegraft/error.hpp"
-#include "posegraft/detail/math.hpp"
+#include "posegraft/math.hpp"
 #include "posegraft/skeleton.hpp"
 #include "posegraft/layouts.hpp"
 #include "posegraft/pose.hpp"
@@ -17,8 +19,6 @@
 #include "posegraft/io/bvh.hpp"
 #include "posegraft/io/stream_csv.hpp"
 #include "posegraft/io/kinect2_csv.hpp"
-#include "posegraft/io/states_csv.hpp"
-#include "posegraft/io/html_player.hpp"
 
 // Sensors -> frames
 #include "posegraft/adapters/sensor_space.hpp"
@@ -34,13 +34,10 @@
 // Stage 2: replacement (Eq. 1, Eq. 2)
 #include "posegraft/retarget.hpp"
 #include "posegraft/pose_database.hpp"
+#include "posegraft/search.hpp"
 #include "posegraft/replacement_solver.hpp"
 #include "posegraft/stream_history.hpp"
 
 // Stage 3: integration, and the whole pipeline
 #include "posegraft/integrator.hpp"
 #include "posegraft/pipeline.hpp"
-
-// Evaluation support (fault models with ground truth)
-#include "posegraft/eval/fault_injector.hpp"
-#include "posegraft/eval/metrics.hpp"

@@ -3,7 +3,7 @@
 # Chromium the test exits 77 and ctest reports it as skipped; CI installs Debian's
 # chromium (apt-get install -y chromium).
 add_executable(posegraft-test-browser-player test_browser_player.cpp)
-target_link_libraries(posegraft-test-browser-player PRIVATE Catch2::Catch2 posegraft::posegraft)
+target_link_libraries(posegraft-test-browser-player PRIVATE Catch2::Catch2 posegraft::tools)
 target_compile_options(posegraft-test-browser-player PRIVATE ${POSEGRAFT_TEST_WARNINGS})
 target_compile_definitions(posegraft-test-browser-player PRIVATE
   POSEGRAFT_SAMPLE_DATA_DIR="${POSEGRAFT_SAMPLE_DATA_DIR}"

@@ -17,7 +17,7 @@ set(POSEGRAFT_FUZZ_TARGETS bvh stream_csv kinect2_csv limit_table pose_database 
 
 foreach(target IN LISTS POSEGRAFT_FUZZ_TARGETS)
   add_executable(posegraft-fuzz-regress-${target} fuzz_${target}.cpp corpus_main.cpp)
-  target_link_libraries(posegraft-fuzz-regress-${target} PRIVATE posegraft::posegraft)
+  target_link_libraries(posegraft-fuzz-regress-${target} PRIVATE posegraft::tools)
   target_compile_options(posegraft-fuzz-regress-${target} PRIVATE ${POSEGRAFT_TEST_WARNINGS})
   target_compile_definitions(posegraft-fuzz-regress-${target} PRIVATE
     POSEGRAFT_SAMPLE_DATA_DIR="${POSEGRAFT_SAMPLE_DATA_DIR}"
@@ -28,7 +28,7 @@ endforeach()
 
 # Writes the generated seeds (see make_seeds.cpp); built only on request.
 add_executable(posegraft-fuzz-make-seeds EXCLUDE_FROM_ALL make_seeds.cpp)
-target_link_libraries(posegraft-fuzz-make-seeds PRIVATE posegraft::posegraft)
+target_link_libraries(posegraft-fuzz-make-seeds PRIVATE posegraft::tools)
 target_compile_options(posegraft-fuzz-make-seeds PRIVATE ${POSEGRAFT_TEST_WARNINGS})
 target_compile_definitions(posegraft-fuzz-make-seeds PRIVATE POSEGRAFT_SAMPLE_DATA_DIR="${POSEGRAFT_SAMPLE_DATA_DIR}")
 
@@ -40,7 +40,7 @@ if(POSEGRAFT_BUILD_FUZZERS)
     set(fuzz_flags -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g)
     foreach(target IN LISTS POSEGRAFT_FUZZ_TARGETS)
       add_executable(posegraft-fuzz-${target} fuzz_${target}.cpp)
-      target_link_libraries(posegraft-fuzz-${target} PRIVATE posegraft::posegraft)
+      target_link_libraries(posegraft-fuzz-${target} PRIVATE posegraft::tools)
       target_compile_options(posegraft-fuzz-${target} PRIVATE ${POSEGRAFT_TEST_WARNINGS} ${fuzz_flags})
       target_link_options(posegraft-fuzz-${target} PRIVATE ${fuzz_flags})
       target_compile_definitions(posegraft-fuzz-${target} PRIVATE POSEGRAFT_SAMPLE_DATA_DIR="${POSEGRAFT_SAMPLE_DATA_DIR}")

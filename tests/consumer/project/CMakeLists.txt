@@ -10,5 +10,12 @@ if(CONSUMER_MODE STREQUAL "add_subdirectory")
 else()
   find_package(posegraft 0.1 CONFIG REQUIRED)
 endif()
+# An engine: the umbrella header alone, no FLANN, no tools.
 add_executable(consumer main.cpp)
 target_link_libraries(consumer PRIVATE posegraft::posegraft)
+# A tool: the tools' headers and the optional FLANN-backed search.
+if(NOT TARGET posegraft::tools OR NOT TARGET posegraft::flann)
+  message(FATAL_ERROR "posegraft::tools and posegraft::flann expected (FLANN is installed here)")
+endif()
+add_executable(consumer_tools tools.cpp)
+target_link_libraries(consumer_tools PRIVATE posegraft::tools posegraft::flann)
