@@ -8,8 +8,7 @@
 // interfere when the distance between their segments is smaller than the sum of their
 // radii there; the PENETRATION DEPTH (metres) is the largest r_a(s) + r_b(t) -
 // |a(s) - b(t)| over the two segments (s, t in [0, 1]): for tapered capsules this
-// point lies off the axes' closest points (by up to 5 mm of depth on the shared
-// CMU clips), so tapered_signed_distance finds it exactly (the function is convex in
+// point lies off the axes' closest points, so tapered_signed_distance finds it exactly (the function is convex in
 // (s, t): an interior stationary point or an edge minimum, both in closed form).
 //
 // Radii. Mean adult segment girths (circumferences) of the 1988 US Army
@@ -129,8 +128,8 @@ class CapsuleBody {
   /// root joint's frame -- the smaller of the two thighs' adduction past the vertical (so
   /// > 0 only when the legs form an X). Capsules this thin miss legs that pass each other
   /// at different depths; a tracker that swaps the legs' labels produces exactly that.
-  /// On the shared CMU clips the largest value is 15.2 degrees (kicks, dance); a label swap
-  /// gives 16 degrees or more in 90 % of its frames. -pi when the skeleton has no two thighs.
+  /// Clean motion stays below what a label swap gives (docs/confidence.md, "Interference:
+  /// CapsuleBody"). -pi when the skeleton has no two thighs.
   float legs_crossed_rad(const GlobalPose& pose) const noexcept;
   /// Capsule index of the left / right thigh, -1 if none.
   int thigh_capsule(bool left) const noexcept { return left ? thigh_left_ : thigh_right_; }
@@ -339,13 +338,11 @@ inline Role role_of(const std::string& n) {
   return Role::other;
 }
 
-// Class pairs that touch in normal motion (shared CMU clips at 30 fps, capsules at
-// core_fraction 0.75; fraction of frames in contact, 99.9th percentile depth): upper
-// arm - torso 34 % / 3.7 cm; thigh - torso 33 % / 6.9 cm; thigh - pelvis 100 % (the
-// hip joint sits in the pelvis); forearm - pelvis 5.5 % / 9.9 cm and hand - pelvis
-// 3.1 % / 8.7 cm (hands hang by the hips, rest on them); same-side forearm / hand -
-// thigh 1.7 % / 5.2 cm (sitting, hands on the lap); hand - torso 0.8 % / 7.7 cm (hands on
-// the chest). Every pair kept has a 99.9th percentile below 6 cm (docs/confidence.md).
+// Class pairs that touch in normal motion are not tested: upper arm - torso, thigh -
+// torso, thigh - pelvis (the hip joint sits in the pelvis), forearm / hand - pelvis (hands
+// hang by the hips, rest on them), same-side forearm / hand - thigh (sitting, hands on the
+// lap), hand - torso (hands on the chest). Every pair kept stays below the entry depth on
+// clean motion (the contact shares and depths: docs/confidence.md, "Interference").
 inline bool pair_allowed(SegmentClass a, SegmentClass b, bool same_side, bool test_hands) {
   using C = SegmentClass;
   const auto is = [&](C x, C y) { return (a == x && b == y) || (a == y && b == x); };

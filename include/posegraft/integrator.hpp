@@ -18,12 +18,8 @@
 //     The fade INTO a replacement (fade_in_s, default 0.5 s) is longer than the fade
 //     back (crossfade_s, 0.15 s): the held value is the better guess for a short
 //     while (its error grows with the time since it was measured) and the database
-//     match is the better one later (its error does not grow). Measured, faults
-//     injected into CMU clips (docs/evaluation.md, docs/pipeline.md): faulty-frame
-//     error, leave-one-subject-out over the 67 shared clips, fade-in 0.15 / 0.5 / 1 /
-//     2 s / never (hold only) = 15.8 / 14.7 / 14.6 / 14.8 / 15.6 mm (raw 18.4);
-//     tests/test_pipeline.cpp (other clips of the same subjects in the database):
-//     74.8 / 72.3 / 76.3 % of raw at 0.15 / 0.5 / 1 s.
+//     match is the better one later (its error does not grow). The fade-in times
+//     compared on injected faults: docs/pipeline.md, "Per frame".
 //   * Smooth replacements. The replacement rotation of a joint is low-pass filtered
 //     (first-order, time constant smoothing_s) while the joint stays replaced, so a
 //     change of the best database sample does not jump. The filter starts at the

@@ -196,8 +196,8 @@ struct ConfidenceConfig {
   /// a resumption (below), also once the latch has expired. Longer than jump_latch_max_s,
   /// so that the undo of a flip that outlasted the latch is not taken for a new flip and
   /// held low on the tracker's first good frames; not for ever, since a garbage step
-  /// would then make some unrelated step seconds later a resumption. Measured 1 s (the
-  /// former 2 x jump_latch_max_s) against 2 s: docs/confidence.md, "Resumption".
+  /// would then make some unrelated step seconds later a resumption (measured against
+  /// 1 s: docs/confidence.md, "Resumption").
   float flip_memory_s = 2.0f;
   /// Jitter test (a joint shaking while the tracker loses lock): a REVERSAL is a frame whose
   /// angular velocity and the one a baseline earlier both exceed jitter_speed_min_rad_s and

@@ -92,23 +92,19 @@ struct PipelineConfig {
   /// for the knees' bend (knee_bend_test below), a measured choice: on motion of people
   /// the database does not hold, their clean joints leave limits learned from others
   /// (ankles, hips, the spine of a bend-over) far more often than a tracker's broken
-  /// rotations do, and each such flag hands a correctly measured joint to the database.
-  /// Leave-one-subject-out on the 67 shared CMU clips (docs/pipeline.md): faulty-frame
-  /// error 21.5 mm with the cue vs 14.5 mm without (raw input 16.9 mm), clean frames
-  /// changed 8.9 mm vs 1.9 mm. The LimitTable still bounds every replaced joint
-  /// (Integrator) and the cue can be switched on.
+  /// rotations do, and each such flag hands a correctly measured joint to the database
+  /// (the figures: docs/evaluation.md, "posegraft with the range-of-motion cue on"). The
+  /// LimitTable still bounds every replaced joint (Integrator) and the cue can be switched on.
   ConfidenceConfig confidence;
   /// While the range-of-motion cue is off (confidence.range_of_motion_enabled false, the
   /// default), judge the knees anyway, by their hinge bend alone
   /// (ConfidenceConfig::range_of_motion_hinge_bend_only): a knee bent backwards past the
   /// LimitTable's hyperextension tolerance is low. The knees are the legs' hinges
-  /// (find_limbs). Knees are the one joint whose hinge reading holds on all 67 shared
-  /// CMU clips (beyond the range by more than 10 degrees in 0.04 % of their frames); the
-  /// elbows' does not (two clips whose upper arms are rolled by half a turn read bent
-  /// backwards in every frame: docs/confidence.md, "Hinge bend only"). Measured
-  /// (docs/pipeline.md, "Knees bent backwards"): leave-one-subject-out faulty / clean mm
-  /// 11.1 / 1.28 -> 9.7 / 1.23 (CMU rig), 29.5 / 3.26 -> 27.2 / 3.22 (Kinect v2 layout).
-  /// The Pipeline's config() then shows the cue on, bend only, for the knees alone.
+  /// (find_limbs). Knees are the one joint whose hinge reading holds on all the shared CMU
+  /// clips; the elbows' does not (two clips whose upper arms are rolled by half a turn read
+  /// bent backwards in every frame: docs/confidence.md, "Hinge bend only"). Measured in
+  /// docs/pipeline.md, "Knees bent backwards". The Pipeline's config() then shows the cue
+  /// on, bend only, for the knees alone.
   bool knee_bend_test = true;
   /// With knee_bend_test's conditions, judge the elbows (the arms' hinges) too, by the
   /// backward side of their bend alone (ConfidenceConfig::range_of_motion_hyperextension_only:
@@ -116,9 +112,8 @@ struct PipelineConfig {
   /// ConfidenceConfig's per-stream convention gate
   /// (range_of_motion_convention_gated): not in the stream's first 2 s, and never once an
   /// elbow has read bent backwards in 20 % of its frames (a rig convention such as the
-  /// half-turn upper-arm roll of CMU 01_01 / 13_18, not a tracking fault). Measured
-  /// (docs/pipeline.md, "Elbows bent backwards"): leave-one-subject-out faulty / clean mm
-  /// 9.6 / 1.21 -> 9.0 / 1.18 (CMU rig), 26.4 / 3.18 -> 23.6 / 3.00 (Kinect v2 layout).
+  /// half-turn upper-arm roll of CMU 01_01 / 13_18, not a tracking fault). Measured in
+  /// docs/pipeline.md, "Elbows bent backwards".
   bool elbow_bend_test = true;
   ReplacementWeights weights;
   IntegratorConfig integrator;
@@ -134,10 +129,8 @@ struct PipelineConfig {
   /// kept. Neighbours of one moment add nothing to a blend; other clips, or other moments of
   /// one, average out how each differs from this person (the history's repeats, below, the
   /// same way). search_top_k = top_k or match_separation_samples <= 1: the top_k best
-  /// matches as Eq. 1 ranks them. Measured (docs/pipeline.md, "Blended matches apart in
-  /// time"): leave-one-subject-out faulty mm 9.6 -> 9.6 (CMU rig), 26.6 -> 26.4 (Kinect v2
-  /// layout); the search for 8 instead of 4 costs ~10 % of the per-frame p99. The check
-  /// walks successor links: at most 2 x top_k x search_top_k x match_separation_samples
+  /// matches as Eq. 1 ranks them. Measured, with the cost of searching for more matches, in
+  /// docs/pipeline.md, "Blended matches apart in time". The check walks successor links: at most 2 x top_k x search_top_k x match_separation_samples
   /// reads per searching frame (640 at the defaults), fewer at clip ends.
   int search_top_k = 8;
   int match_separation_samples = 10;
@@ -145,11 +138,8 @@ struct PipelineConfig {
   /// + row distances + row bounds): N > 0 bounds the frame's search cost and may, on the
   /// frames that reach it, use the best samples found so far (PipelineOutput::
   /// search_complete); 0 = the exact argmin on every frame, whatever it costs. The
-  /// default 1000 is a frame budget: measured (docs/benchmarks.md, "The default frame
-  /// budget"), per-frame p99 33-99 us with the shared CMU database (~26k poses; exact: up
-  /// to 235 us) and 59-104 us with 1M poses (exact: up to 7.4 ms), with the same repair
-  /// (the pipeline test's pool 7.416 vs 7.414 mm; leave-one-subject-out 9.0 / 22.4 mm
-  /// against 9.0 / 22.5 exact, docs/evaluation.md).
+  /// default 1000 is a frame budget that bounds the per-frame cost at a large database and
+  /// repairs as the exact search does (docs/benchmarks.md, "The default frame budget").
   long long search_work_limit = 1000;
   /// A joint that is low only because it oscillates (ConfidenceLabels::noisy: a jitter
   /// burst) is replaced by its own measurement low-passed with this time constant
@@ -159,10 +149,8 @@ struct PipelineConfig {
   float noisy_smoothing_s = 0.1f;
   /// Share of the stream's history in a noisy joint's estimate: the low-passed measurement
   /// slerped this far towards the rotation of the best history frame (history_frames),
-  /// two estimates of the same rotation with independent errors, trusted equally.
-  /// Measured (docs/pipeline.md): jitter-burst error 0 / 0.25 / 0.5 / 0.75 = 11.8 / 10.9 /
-  /// 10.6 / 10.9 mm (CMU rig), 23.8 / 23.2 / 23.2 / 23.7 mm (Kinect v2 layout). 0 = the
-  /// low-passed measurement alone.
+  /// two estimates of the same rotation with independent errors, trusted equally (measured
+  /// in docs/pipeline.md, "Noisy joints"). 0 = the low-passed measurement alone.
   float noisy_history_weight = 0.5f;
   /// When both thighs are low, also try the legs with their labels exchanged
   /// (exchange_legs: what a tracker that swapped the legs did, undone). The exchanged
@@ -175,18 +163,17 @@ struct PipelineConfig {
   /// the last frames in which every joint was valid and confident. A joint to be
   /// replaced takes the rotation of the history frame whose confident joints match best
   /// when that match is closer than the database's best sample (first term of Eq. 1 on
-  /// both). 900 = 30 s at 30 fps, several repeats of most movements, for ~10 us per
-  /// frame that needs a replacement; 0 = off (the paper's method: the database alone).
+  /// both). 900 = 30 s at 30 fps, several repeats of most movements (its cost per frame
+  /// that needs a replacement: docs/benchmarks.md); 0 = off (the paper's method: the
+  /// database alone).
   /// PipelineOutput::from_history says when. See docs/pipeline.md.
   int history_frames = 900;
   /// History frames blended into the history's replacement (1..kMaxTopK; 1 = the nearest
   /// frame alone): the nearest history_top_k frames at least history_separation_frames
   /// apart (StreamHistory::nearest_k), weighted by cost as the database's top-k are
   /// (blend_softness). The frames of one repeat of a movement lie next to each other; those
-  /// of other repeats are what averages out how this repeat differs. Measured
-  /// (docs/pipeline.md, "Blending the history's repeats"): leave-one-subject-out faulty /
-  /// clean mm 9.7 / 1.23 -> 9.6 / 1.23 (CMU rig), 27.2 / 3.22 -> 26.6 / 3.19 (Kinect v2
-  /// layout); with separation 1 (neighbouring frames) nothing changes (27.1 mm).
+  /// of other repeats are what averages out how this repeat differs (measured in
+  /// docs/pipeline.md, "Blending the history's repeats").
   int history_top_k = 4;
   /// Smallest distance in frames between two blended history frames; 10 = a third of a
   /// second at 30 fps.

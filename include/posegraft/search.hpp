@@ -765,8 +765,8 @@ class BoxTreeSearch {
   };
 
   /// From this many samples the automatic options take leaves of 4 and 16 children:
-  /// the tighter boxes of smaller leaves pay for their number in a dense database
-  /// (1M: p99 -35%), not in a small one (25k/100k: median +25-60%).
+  /// the tighter boxes of smaller leaves pay for their number in a dense database, not in
+  /// a small one (measured: docs/benchmarks.md, "Ideas measured").
   static constexpr int kLargeDatabase = 500000;
 
   explicit BoxTreeSearch(const PoseDatabase& db) : BoxTreeSearch(db, Options{}) {}

@@ -11,10 +11,9 @@
 //
 // The Pipeline (pipeline.hpp) takes h^'s rotations for the joints it must replace when h^
 // matches the trusted joints more closely than the database's best sample does (the same
-// term, computed on that sample). There is no temporal term: measured on faults injected
-// into CMU clips (docs/pipeline.md, "The stream's own history"), the beta term that keeps a
+// term, computed on that sample). There is no temporal term: the beta term that keeps a
 // database replacement close to the previous output held the history's answer near the
-// value shown at the fault's onset (faulty-frame error 50 % vs 48 % of raw).
+// value shown at the fault's onset (measured: docs/pipeline.md, "The stream's own history").
 //
 // Every frame enters with the joints that were trusted in it (valid and confident: a joint
 // with an own estimate, a replacement or a missing joint is not), and only trusted joints
@@ -29,8 +28,8 @@
 // (PipelineConfig::history_top_k, history_separation_frames).
 //
 // Cost: one weighted distance per entry (the database's SIMD kernel; nearest() with early
-// exit), e.g. 900 entries x 144 floats: about 7 us for nearest(), 13 us for nearest_k()
-// (docs/pipeline.md); nothing is searched when the Pipeline needs no replacement.
+// exit; measured in docs/benchmarks.md and docs/pipeline.md); nothing is searched when the
+// Pipeline needs no replacement.
 //
 // Thread safety: one StreamHistory per stream (it is per-stream state plus query scratch);
 // the const members may be called concurrently (nearest_k is not const: it writes scratch).
