@@ -103,6 +103,22 @@ target_link_libraries(posegraft-test-odr PRIVATE posegraft::tools posegraft::fla
 target_compile_options(posegraft-test-odr PRIVATE ${POSEGRAFT_TEST_WARNINGS})
 add_test(NAME header_hygiene_odr COMMAND posegraft-test-odr)
 
+# --- -fno-exceptions (config.hpp, "Exceptions") ---------------------------------------
+# An engine translation unit built without exceptions beside the one that sets posegraft
+# up with them; and the runtime headers refusing -fno-exceptions with error.hpp's message.
+add_executable(posegraft-test-no_exceptions no_exceptions/engine.cpp no_exceptions/setup.cpp)
+target_link_libraries(posegraft-test-no_exceptions PRIVATE posegraft::posegraft)
+target_compile_options(posegraft-test-no_exceptions PRIVATE ${POSEGRAFT_TEST_WARNINGS})
+target_compile_definitions(posegraft-test-no_exceptions PRIVATE POSEGRAFT_SAMPLE_DATA_DIR="${POSEGRAFT_SAMPLE_DATA_DIR}")
+set_source_files_properties(no_exceptions/engine.cpp PROPERTIES COMPILE_OPTIONS -fno-exceptions)
+add_test(NAME no_exceptions COMMAND posegraft-test-no_exceptions)
+add_library(posegraft_no_exceptions_refused OBJECT EXCLUDE_FROM_ALL no_exceptions/refused.cpp)
+target_link_libraries(posegraft_no_exceptions_refused PRIVATE posegraft::posegraft)
+target_compile_options(posegraft_no_exceptions_refused PRIVATE -fno-exceptions)
+add_test(NAME no_exceptions_refused
+  COMMAND ${CMAKE_COMMAND} --build ${PROJECT_BINARY_DIR} --target posegraft_no_exceptions_refused)
+set_tests_properties(no_exceptions_refused PROPERTIES PASS_REGULAR_EXPRESSION "posegraft needs C\\+\\+ exceptions")
+
 # --- a separate consumer project against the installed package --------------------
 add_test(NAME consumer_find_package
   COMMAND ${CMAKE_COMMAND}

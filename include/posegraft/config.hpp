@@ -16,10 +16,14 @@
 //                          Bad *data* is never reported through this hook: it is
 //                          labelled (per-frame path) or thrown as posegraft::Error
 //                          (setup path).
-//   POSEGRAFT_NO_EXCEPTIONS
-//                          define when the engine builds without exceptions. Only
-//                          the setup-time file readers throw; with this macro they
-//                          are unavailable and the per-frame headers still compile.
+//
+// Exceptions: posegraft's setup calls (readers, builders, constructors that check their
+// input) throw posegraft::Error, and the stage headers hold setup and per-frame code
+// together, so a translation unit that includes them needs exceptions enabled
+// (error.hpp stops a -fno-exceptions build with a clear message). The per-frame calls
+// are noexcept and never throw. An engine built with -fno-exceptions includes fwd.hpp
+// (and config.hpp, math.hpp) in its own headers and keeps the few translation units that
+// set up and call posegraft compiled with exceptions (tests/no_exceptions shows it).
 #pragma once
 
 #include <cassert>

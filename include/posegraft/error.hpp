@@ -6,6 +6,10 @@
 // Nothing on the per-frame path throws.
 #pragma once
 
+#if !defined(__cpp_exceptions) && !defined(__EXCEPTIONS) && !defined(_CPPUNWIND)
+#error "posegraft needs C++ exceptions in this translation unit: its setup calls throw posegraft::Error (config.hpp, 'Exceptions')"
+#endif
+
 #include <stdexcept>
 #include <string>
 
