@@ -33,9 +33,11 @@
 //   5. The Integrator cross-fades, smooths, clamps into the LimitTable and keeps
 //      every confident joint exactly as measured (integrator.hpp).
 //
-// Components: the stage types come from a Components struct, so any of them can be
-// replaced by a user type with the same interface (a Solver also names its search
-// policy, `SearchType`, and is constructed from the database and a shared index):
+// Components: the stage types come from a Components struct, so each stage (Confidence,
+// Solver, Integrator) can be replaced alone by a user type with the members the pipeline
+// calls (docs/api.md, "Replacing a stage", lists them; a Solver also names its search
+// policy, `SearchType`, and is constructed from the database and a shared index). Limits
+// is read by Confidence and Integrator and is replaced with them; Body is not read.
 //
 //   struct MyComponents : posegraft::DefaultComponents {
 //     using Solver = posegraft::ReplacementSolver<posegraft::BruteForceSearch>;
@@ -76,7 +78,8 @@
 
 namespace posegraft {
 
-/// The stage types a Pipeline is made of; derive and override to replace one.
+/// The stage types a Pipeline is made of; derive and override to replace one (the
+/// members each needs: docs/api.md, "Replacing a stage").
 struct DefaultComponents {
   using Limits = LimitTable;
   using Body = CapsuleBody;
