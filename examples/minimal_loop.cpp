@@ -1,7 +1,6 @@
-// posegraft-minimal-loop: the smallest complete use of posegraft in an engine-like loop.
-// Copy it. Setup: CMU clips retargeted to the Kinect v2 layout become the database.
-// Per frame: a Kinect v2 frame (here replayed from a recording) -> rotations -> repair.
-//   posegraft-minimal-loop [CMU_DIR] [KINECT_CSV]
+// posegraft-minimal-loop [CMU_DIR] [KINECT_CSV]: the smallest complete use of posegraft in an
+// engine-like loop; copy it. Setup: CMU clips retargeted to the Kinect v2 layout become the
+// database. Per frame: a Kinect v2 frame (replayed from a recording) -> rotations -> repair.
 #include <posegraft/posegraft.hpp>
 
 #include <cstdio>
@@ -9,18 +8,16 @@
 
 int main(int argc, char** argv) try {
   namespace pg = posegraft;
-  const std::string cmu_dir = argc > 1 ? argv[1] : "examples/data/cmu";
-  const std::string recording = argc > 2 ? argv[2] : "examples/data/kinect/Ges01_wavehand.csv";
   const pg::Skeleton layout = pg::layouts::kinect_v2();
   std::vector<pg::Motion> clips;  // ---- setup: may allocate and throw --------------------
-  for (const auto& e : std::filesystem::directory_iterator(cmu_dir))
+  for (const auto& e : std::filesystem::directory_iterator(argc > 1 ? argv[1] : "examples/data/cmu"))
     if (e.path().extension() == ".bvh")
       clips.push_back(pg::retarget(pg::io::read_bvh(e.path().string()).motion, layout, pg::cmu_joint_map(layout)));
-  const pg::PoseDatabase database = pg::PoseDatabase::build(layout, clips);
-  pg::Pipeline<> pipeline(database, pg::LimitTable::defaults_for(layout));
+  const pg::PoseDatabase database = pg::PoseDatabase::build(layout, clips);  // 30 Hz; frame 0 (T-pose) skipped
+  pg::Pipeline<> pipeline(database, pg::LimitTable::defaults_for(layout));  // one person; several: PipelineModel
   const pg::adapters::SensorJointMap map(layout);
   const pg::adapters::PositionsToRotations to_rotations(layout);
-  const std::vector<pg::io::Kinect2Frame> sensor = pg::io::read_kinect2_csv(recording);
+  const auto sensor = pg::io::read_kinect2_csv(argc > 2 ? argv[2] : "examples/data/kinect/Ges01_wavehand.csv");
 
   pg::Frame frame(layout.joint_count());  // ---- per frame: no allocation, no exceptions --
   int replaced = 0;
