@@ -1,4 +1,5 @@
-// posegraft/fwd.hpp -- forward declarations, cheap to include from an engine header.
+// posegraft/fwd.hpp -- forward declarations, cheap to include from an engine header (also one
+// built with -fno-exceptions: config.hpp, "Exceptions").
 #pragma once
 
 #include <cstdint>
@@ -59,7 +60,7 @@ template <class Components>
 class PipelineModel;
 template <class Components>
 class Pipeline;
-namespace eval {
+namespace eval {  // tools (posegraft/tools.hpp, eval/fault_injector.hpp)
 enum class FaultType : std::uint8_t;
 struct FaultEvent;
 struct FaultConfig;

@@ -1,6 +1,6 @@
-// Two translation units include the umbrella header; linking them checks that
-// every non-template function defined in a header is `inline`.
-#include <posegraft/posegraft.hpp>
+// Two translation units include the umbrella headers (tools.hpp includes posegraft.hpp);
+// linking them checks that every non-template function defined in a header is `inline`.
+#include <posegraft/tools.hpp>
 
 int odr_b_joint_count();
 

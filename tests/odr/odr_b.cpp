@@ -2,9 +2,7 @@
 // its type (kind, namespace, template parameters) fails to compile here.
 #include <posegraft/fwd.hpp>
 
-#include <posegraft/posegraft.hpp>
-#include <posegraft/eval/fault_injector.hpp>
-#include <posegraft/pipeline.hpp>
+#include <posegraft/tools.hpp>
 
 int odr_b_joint_count() {
   const posegraft::Pipeline<>* none = nullptr;  // fwd.hpp's Pipeline is pipeline.hpp's
