@@ -36,7 +36,7 @@
 #pragma once
 
 #include "posegraft/config.hpp"
-#include "posegraft/detail/math.hpp"
+#include "posegraft/math.hpp"
 #include "posegraft/error.hpp"
 #include "posegraft/joint_confidence.hpp"
 #include "posegraft/pipeline.hpp"
