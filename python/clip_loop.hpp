@@ -11,11 +11,13 @@
 #pragma once
 
 #include <posegraft/detail/math.hpp>
+#include <posegraft/offline.hpp>
 #include <posegraft/pipeline.hpp>
 #include <posegraft/pose.hpp>
 
 #include <cstddef>
 #include <cstdint>
+#include <vector>
 
 namespace posegraft_python {
 
@@ -71,13 +73,15 @@ inline void write_quat(const glm::quat& q, float* out) noexcept {
 }
 
 /// Every frame of `in`, in order, through `pipeline` (continuing its stream), using
-/// `frame` as the scratch frame. No allocation, no exceptions.
-template <class Pipeline>
-void repair_clip(Pipeline& pipeline, posegraft::Frame& frame, const ClipInputs& in, const ClipOutputs& o) noexcept {
+/// `frame` as the scratch frame; `each(frame, output)` sees every frame's input and output.
+/// No allocation and no exceptions of its own.
+template <class Pipeline, class Each>
+void repair_clip(Pipeline& pipeline, posegraft::Frame& frame, const ClipInputs& in, const ClipOutputs& o, Each&& each) {
   const auto nj = static_cast<std::size_t>(in.joints);
   for (std::size_t f = 0; f < in.frames; ++f) {
     fill_frame(in, f, frame);  // before the outputs of frame f are written: `out` may be the input
     const posegraft::PipelineOutput& out = pipeline.process(frame);
+    each(frame, out);
     for (std::size_t j = 0; j < nj; ++j) {
       const std::size_t i = f * nj + j;
       write_quat(out.pose.local_rotations[j], o.rotations + 4 * i);
@@ -91,6 +95,24 @@ void repair_clip(Pipeline& pipeline, posegraft::Frame& frame, const ClipInputs& 
     o.from_history[f] = out.from_history;
     o.legs_exchanged[f] = out.legs_exchanged;
   }
+}
+
+template <class Pipeline>
+void repair_clip(Pipeline& pipeline, posegraft::Frame& frame, const ClipInputs& in, const ClipOutputs& o) noexcept {
+  repair_clip(pipeline, frame, in, o, [](const posegraft::Frame&, const posegraft::PipelineOutput&) noexcept {});
+}
+
+/// repair_clip, then every fault repaired again from both sides of it (posegraft::
+/// OfflineRepair: a backward pass over the clip, which resets `pipeline`); the rotations
+/// become the offline repair's, the labels and flags stay the live pass's. Allocates.
+template <class Pipeline>
+void repair_clip_offline(Pipeline& pipeline, posegraft::Frame& frame, const ClipInputs& in, const ClipOutputs& o) {
+  posegraft::OfflineRepair offline(in.joints);
+  repair_clip(pipeline, frame, in, o, [&](const posegraft::Frame& f, const posegraft::PipelineOutput& out) { offline.add(f, out); });
+  const std::vector<posegraft::Pose> both = offline.finish(pipeline);
+  const auto nj = static_cast<std::size_t>(in.joints);
+  for (std::size_t f = 0; f < in.frames; ++f)
+    for (std::size_t j = 0; j < nj; ++j) write_quat(both[f].local_rotations[j], o.rotations + 4 * (f * nj + j));
 }
 
 }  // namespace posegraft_python

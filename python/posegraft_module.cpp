@@ -476,7 +476,7 @@ class PipelineHandle {
 
   RepairResult repair(const py::object& rotations, const py::object& states, const py::object& times, double frame_rate_hz,
                       const py::object& root_translation, const py::object& positions, const py::object& confidence,
-                      const py::object& out_object) {
+                      const py::object& out_object, bool offline = false) {
     Busy busy(*this);  // first: numpy may release the GIL while it converts an argument
     const int nj = skeleton().joint_count();
     FrameInputs in{rotations_array(rotations, nj), {}, {}, {}, {}, {}};
@@ -526,7 +526,10 @@ class PipelineHandle {
     {
       py::gil_scoped_release release;  // the loop touches no Python object
       const auto t0 = std::chrono::steady_clock::now();
-      pgpy::repair_clip(pipeline_, frame_, c, o);
+      if (offline)
+        pgpy::repair_clip_offline(pipeline_, frame_, c, o);  // then a backward pass: the stream is reset after it
+      else
+        pgpy::repair_clip(pipeline_, frame_, c, o);
       r.loop_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     }
     frames_ += n;
@@ -1022,17 +1025,22 @@ PYBIND11_MODULE(posegraft, m) {
       .def("repair", &PipelineHandle::repair, py::arg("rotations"), py::arg("states") = py::none(), py::kw_only(),
            py::arg("times") = py::none(), py::arg("frame_rate_hz") = 30.0, py::arg("root_translation") = py::none(),
            py::arg("positions") = py::none(), py::arg("confidence") = py::none(), py::arg("out") = py::none(),
+           py::arg("offline") = false,
            "A whole clip, frame by frame in C++ with the GIL released: rotations (frames, joints, 4), states\n"
            "(frames, joints), times (frames,) seconds (None: f / frame_rate_hz), root_translation (frames, 3),\n"
            "positions (frames, joints, 3), confidence (frames, joints). C-contiguous inputs of the right dtype are\n"
            "read in place. out: a float32 (frames, joints, 4) array for the rotations (may be `rotations` itself).\n"
-           "Continues the pipeline's stream: call reset() first for a new clip. Returns a RepairResult.")
+           "Continues the pipeline's stream: call reset() first for a new clip. offline=True: the recording is\n"
+           "then repaired again from both sides of every fault (posegraft-repair --offline, OfflineRepair; a\n"
+           "backward pass that leaves the pipeline reset); labels and flags stay the live pass's.\n"
+           "Returns a RepairResult.")
       .def(
           "repair_clip",
-          [](PipelineHandle& p, const Clip& c, const py::object& out) {
-            return p.repair(c.rotations, c.states, c.times, c.frame_rate_hz, c.root_translation, c.positions, c.confidence, out);
+          [](PipelineHandle& p, const Clip& c, const py::object& out, bool offline) {
+            return p.repair(c.rotations, c.states, c.times, c.frame_rate_hz, c.root_translation, c.positions, c.confidence, out,
+                            offline);
           },
-          py::arg("clip"), py::kw_only(), py::arg("out") = py::none(),
+          py::arg("clip"), py::kw_only(), py::arg("out") = py::none(), py::arg("offline") = false,
           "repair() of a Clip's arrays (rotations, states, times, root_translation, positions, confidence).")
       .def("reset", &PipelineHandle::reset)
       .def_property_readonly("skeleton", &PipelineHandle::skeleton)

@@ -2,7 +2,7 @@
 // Python module's tests and bench (python/bench_repair.py) compare it with.
 //
 //   posegraft-python-reference --database DIR --input FILE [--kinect] [--states STATES.csv]
-//                              [--exclude FILE] [--out PREFIX] [--repeat N]
+//                              [--exclude FILE] [--out PREFIX] [--repeat N] [--offline]
 //
 // The database and input are set up as posegraft-repair does (the input left out of the
 // database, the database at the input's rate, limits learned from its motions); every
@@ -11,7 +11,8 @@
 // of the database). --out writes PREFIX.rotations (float32 frames x joints x (x, y, z, w)),
 // PREFIX.labels and PREFIX.replaced (uint8 frames x joints). Prints one line
 // "frames F joints J loop_s S1 S2 ...": the loop's time in each of the N runs (the
-// pipeline reset between runs; the outputs are those of the last run).
+// pipeline reset between runs; the outputs are those of the last run). --offline: the
+// rotations then come from OfflineRepair over the last run (posegraft-repair --offline).
 #include <posegraft/posegraft.hpp>
 #include <posegraft/io/states_csv.hpp>
 
@@ -38,7 +39,7 @@ void write_file(const std::string& path, const void* data, std::size_t bytes) {
 
 int main(int argc, char** argv) try {
   std::string database_dir, input, out, states_csv, exclude;
-  bool kinect = false;
+  bool kinect = false, offline = false;
   int repeat = 1;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -50,6 +51,7 @@ int main(int argc, char** argv) try {
     else if (a == "--input") input = value();
     else if (a == "--out") out = value();
     else if (a == "--kinect") kinect = true;
+    else if (a == "--offline") offline = true;
     else if (a == "--states") states_csv = value();
     else if (a == "--exclude") exclude = value();
     else if (a == "--repeat") repeat = std::max(1, std::atoi(value().c_str()));
@@ -96,13 +98,16 @@ int main(int argc, char** argv) try {
   std::vector<float> rotations(frames.size() * nj * 4);
   std::vector<std::uint8_t> labels(frames.size() * nj), replaced(frames.size() * nj);
   std::printf("frames %zu joints %zu loop_s", frames.size(), nj);
+  OfflineRepair both_sides(skeleton.joint_count());
   for (int run = 0; run < repeat; ++run) {
     pipeline.reset();
+    both_sides = OfflineRepair(skeleton.joint_count());
     Frame frame(skeleton.joint_count());
     const auto t0 = std::chrono::steady_clock::now();
     for (std::size_t f = 0; f < frames.size(); ++f) {
       frame = frames[f];  // as a sensor loop fills its frame
       const PipelineOutput& o = pipeline.process(frame);
+      if (offline) both_sides.add(frame, o);
       for (std::size_t j = 0; j < nj; ++j) {
         const glm::quat& q = o.pose.local_rotations[j];
         float* r = &rotations[(f * nj + j) * 4];
@@ -117,6 +122,18 @@ int main(int argc, char** argv) try {
     std::printf(" %.6f", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   }
   std::printf("\n");
+  if (offline) {
+    const std::vector<Pose> repaired = both_sides.finish(pipeline);
+    for (std::size_t f = 0; f < frames.size(); ++f)
+      for (std::size_t j = 0; j < nj; ++j) {
+        const glm::quat& q = repaired[f].local_rotations[j];
+        float* r = &rotations[(f * nj + j) * 4];
+        r[0] = q.x;
+        r[1] = q.y;
+        r[2] = q.z;
+        r[3] = q.w;
+      }
+  }
   if (!out.empty()) {
     write_file(out + ".rotations", rotations.data(), rotations.size() * sizeof(float));
     write_file(out + ".labels", labels.data(), labels.size());

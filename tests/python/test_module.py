@@ -92,6 +92,22 @@ class KinectRecording(unittest.TestCase):
         np.testing.assert_array_equal(labels, self.result.labels)
         np.testing.assert_array_equal(replaced, self.result.replaced)
 
+    def test_offline_equals_the_cpp_offline_repair(self):
+        with tempfile.TemporaryDirectory() as work:
+            rotations, labels, _ = run_reference(work, "--input", KINECT, "--kinect", "--offline")
+        pipeline = pg.Pipeline(self.model)
+        r = pipeline.repair_clip(self.clip, offline=True)
+        np.testing.assert_array_equal(bits(rotations), bits(r.rotations))
+        np.testing.assert_array_equal(labels, r.labels)
+        np.testing.assert_array_equal(r.labels, self.result.labels)  # the live pass's labels
+        # both sides changed the repair somewhere, and only where a joint was not trusted
+        changed = np.any(bits(r.rotations) != bits(self.result.rotations), axis=2)
+        self.assertGreater(np.count_nonzero(changed), 20)
+        self.assertFalse(np.any(changed & (r.labels == int(pg.Label.confident)) & ~self.result.replaced))
+        # the backward pass left the pipeline reset: the next clip starts fresh
+        again = pipeline.repair_clip(self.clip)
+        np.testing.assert_array_equal(bits(again.rotations), bits(self.result.rotations))
+
     def test_repair_clip_takes_the_clip_arrays(self):
         r = pg.Pipeline(self.model).repair_clip(self.clip)
         np.testing.assert_array_equal(bits(r.rotations), bits(self.result.rotations))
