@@ -301,6 +301,48 @@ class Pipeline {
   void set_search_stats(SearchStats* stats) noexcept { solver_.set_stats(stats); }
 
  private:
+  /// This frame's per-joint flags, written by the steps of process() in this order.
+  struct JointFlags {
+    std::array<bool, kMaxJoints> valid{};           // sanitise: the joint has a usable measurement
+    std::array<bool, kMaxJoints> own{};             // own_estimates: replaced by an estimate from its own measurement
+    std::array<bool, kMaxJoints> smoothed_own{};    // own, and the estimate is the low-passed measurement
+    std::array<bool, kMaxJoints> trust_measured{};  // low by hierarchy under a flipped joint: kept as measured
+    std::array<bool, kMaxJoints> replace{};         // choose_replaced: not confident, the output replaces it
+    std::array<bool, kMaxJoints> seen_late{};       // mark_fades: noisy, its fade starts from smoothed_
+    std::array<bool, kMaxJoints> doubtful{};        // mark_fades: low only for moving abruptly, fades from the measurement
+  };
+  /// What choose_replaced found, for the steps that build the candidates.
+  struct Needs {
+    bool any_own = false;       // a replaced joint has an estimate of its own
+    bool any_smoothed = false;  // ... which is its low-passed measurement
+    bool database = false;      // a replaced joint has none: Eq. 1 searches the database
+  };
+
+  // The steps of process(), in order (each says what it reads and writes).
+  /// frame -> clean_ (bad values replaced by the last valid ones), flags_.valid, last_valid_.
+  void sanitise(const Frame& frame) noexcept;
+  /// clean_, flags_.valid -> smoothed_: the low-passed measurement of every valid joint.
+  void low_pass() noexcept;
+  /// clean_ -> out_.labels: the Confidence stage's labels and cues.
+  void label() noexcept;
+  /// out_.labels, smoothed_ -> query_input_ with the joints' own estimates in place,
+  /// flags_.own / smoothed_own / trust_measured, out_.legs_exchanged.
+  void own_estimates() noexcept;
+  /// out_.labels, flags_ -> flags_.replace, query_ (Eq. 1's confident joints and inputs).
+  Needs choose_replaced() noexcept;
+  /// query_ -> result_, candidates_ (the blend, then the single matches, own estimates
+  /// in place); returns the candidate count (0: the database was not searched).
+  int search_database(const Needs& needs) noexcept;
+  /// The candidates without a database match, and the stream's history: candidates_[0],
+  /// out_.from_history; returns the candidate count.
+  int fall_back(const Needs& needs, int candidate_count) noexcept;
+  /// out_.labels, flags_ -> flags_.seen_late / doubtful: where each joint's fade starts.
+  void mark_fades() noexcept;
+  /// clean_, flags_, candidates_ -> out_ (pose, replacement weights, matches).
+  void integrate(int candidate_count) noexcept;
+  /// out_, clean_ -> history_, previous_output_, the time of this frame.
+  void remember_frame() noexcept;
+
   void compose_match(int sample, const Pose& facing, Pose& out) const noexcept;
   /// A replaced root: the heading-free `tilt` under the heading of `facing` (the avatar
   /// keeps facing where it faced).
@@ -355,9 +397,8 @@ class Pipeline {
   int joint_count_;
 
   // Per-frame scratch, allocated once with the object.
-  Frame clean_;
-  std::array<bool, kMaxJoints> valid_{};
-  std::array<bool, kMaxJoints> replace_{};
+  Frame clean_;  // sanitise: the frame with every value usable (missing joints: last valid)
+  JointFlags flags_;
   ReplacementQuery query_;
   ReplacementResult result_;
   std::array<Pose, kMaxTopK + 1> candidates_;
@@ -378,13 +419,6 @@ class Pipeline {
   // its time constant: noisy_smoothing_s; with 0 (no estimate) the fade's start still needs
   // one, the default's (setup)
   float smoothing_tau_s_ = PipelineConfig{}.noisy_smoothing_s;
-  // Joints whose replacement is an estimate from their own measurement (held in
-  // query_input_): the low-passed value of a noisy joint, or the legs exchanged back.
-  std::array<bool, kMaxJoints> own_{};
-  std::array<bool, kMaxJoints> smoothed_own_{};  // own_ and the estimate is the low-passed measurement
-  std::array<bool, kMaxJoints> seen_late_{};     // noisy: a fade into its replacement starts from smoothed_
-  std::array<bool, kMaxJoints> trust_measured_{};  // low by hierarchy under a flipped joint: kept as measured
-  std::array<bool, kMaxJoints> doubtful_{};        // low only for moving abruptly: fades from the measurement
   // PipelineConfig::undo_leg_swap: the legs (setup) and the exchanged pose with its FK.
   LegPair legs_;
   Pose exchanged_;
@@ -482,7 +516,7 @@ void Pipeline<Components>::compose_match(int sample, const Pose& facing, Pose& o
   out = clean_.pose;
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
-    if (!replace_[ju]) continue;
+    if (!flags_.replace[ju]) continue;
     out.local_rotations[ju] = j == 0 ? shown_root(q[0], facing) : q[j];
   }
 }
@@ -517,7 +551,7 @@ void Pipeline<Components>::blend_candidates(const Pose& facing) noexcept {
     const std::array<float, kMaxTopK> w = blend_weights(costs.data(), k);
     for (int j = 0; j < joint_count_; ++j) {
       const auto ju = static_cast<std::size_t>(j);
-      if (!replace_[ju]) continue;
+      if (!flags_.replace[ju]) continue;
       const glm::quat ref = candidates_[1].local_rotations[ju];
       glm::quat sum = math::quat_wxyz(0.f, 0.f, 0.f, 0.f);
       for (int i = 0; i < k; ++i)
@@ -535,7 +569,7 @@ bool Pipeline<Components>::try_leg_exchange() noexcept {
   for (const std::vector<int>* side : {&legs_.a, &legs_.b}) {
     if (out_.labels.label[static_cast<std::size_t>(side->front())] != Label::low) return false;
     for (int j : *side)
-      if (!valid_[static_cast<std::size_t>(j)]) return false;
+      if (!flags_.valid[static_cast<std::size_t>(j)]) return false;
   }
   const Skeleton& s = database_->skeleton();
   exchanged_ = clean_.pose;
@@ -555,7 +589,22 @@ bool Pipeline<Components>::try_leg_exchange() noexcept {
 
 template <class Components>
 const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept {
-  // 0. A frame of another layout carries nothing usable: every joint missing.
+  sanitise(frame);                                  // the frame -> clean_, flags_.valid
+  low_pass();                                       // clean_ -> smoothed_
+  label();                                          // clean_ -> out_.labels (the cues)
+  own_estimates();                                  // labels, smoothed_ -> query_input_, flags_.own
+  const Needs needs = choose_replaced();            // labels, own -> flags_.replace, query_
+  int candidate_count = search_database(needs);     // query_ -> result_, candidates_ (Eq. 1, Eq. 2)
+  candidate_count = fall_back(needs, candidate_count);  // no match, history -> candidates_[0]
+  mark_fades();                                     // labels -> flags_.seen_late, flags_.doubtful
+  integrate(candidate_count);                       // candidates_, flags_ -> out_.pose
+  remember_frame();                                 // out_ -> history_, previous_output_
+  return out_;
+}
+
+template <class Components>
+void Pipeline<Components>::sanitise(const Frame& frame) noexcept {
+  // A frame of another layout carries nothing usable: every joint missing.
   clean_ = frame;
   const bool layout_ok = frame.pose.joint_count == joint_count_;
   clean_.pose.joint_count = joint_count_;
@@ -578,166 +627,190 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
       q = last_valid_.local_rotations[ju];
     }
     if (ok) last_valid_.local_rotations[ju] = q;
-    valid_[ju] = ok;
+    flags_.valid[ju] = ok;
   }
   if (!math::is_finite(clean_.pose.root_translation_m)) {
     clean_.pose.root_translation_m = previous_output_.root_translation_m;
-    valid_[0] = false;
+    flags_.valid[0] = false;
     clean_.state[0] = JointState::missing;
   }
+}
 
-  // The low-passed measurement of every valid joint: a noisy joint's estimate, and where
-  // its fade starts (seen_late_).
-  {
-    const float tau = smoothing_tau_s_;
-    const double dt = have_previous_ ? std::clamp(clean_.time_s - last_time_s_, 0.0, 0.1) : 0.0;
-    const float a = 1.f - std::exp(-static_cast<float>(dt) / tau);
-    for (int j = 0; j < joint_count_; ++j) {
-      const auto ju = static_cast<std::size_t>(j);
-      glm::quat& m = smoothed_.local_rotations[ju];
-      if (!valid_[ju]) {
-        smoothed_valid_[ju] = false;
-      } else {
-        m = smoothed_valid_[ju] ? math::slerp(m, clean_.pose.local_rotations[ju], a) : clean_.pose.local_rotations[ju];
-        smoothed_valid_[ju] = true;
-      }
+template <class Components>
+void Pipeline<Components>::low_pass() noexcept {
+  // A noisy joint's estimate, and where its fade starts (flags_.seen_late).
+  const float tau = smoothing_tau_s_;
+  const double dt = have_previous_ ? std::clamp(clean_.time_s - last_time_s_, 0.0, 0.1) : 0.0;
+  const float a = 1.f - std::exp(-static_cast<float>(dt) / tau);
+  for (int j = 0; j < joint_count_; ++j) {
+    const auto ju = static_cast<std::size_t>(j);
+    glm::quat& m = smoothed_.local_rotations[ju];
+    if (!flags_.valid[ju]) {
+      smoothed_valid_[ju] = false;
+    } else {
+      m = smoothed_valid_[ju] ? math::slerp(m, clean_.pose.local_rotations[ju], a) : clean_.pose.local_rotations[ju];
+      smoothed_valid_[ju] = true;
     }
   }
+}
 
-  // 1. Confidence of every joint.
+template <class Components>
+void Pipeline<Components>::label() noexcept {
   out_.labels.noisy.fill(false);  // a user Confidence type that does not set them: never noisy or flipped
   out_.labels.flipped.fill(false);
   out_.labels.abrupt.fill(false);
   confidence_.evaluate(clean_, out_.labels);
+}
 
-  // Estimates from the joints' own measurements, written into Eq. 1's input: noisy joints
-  // low-passed, flipped joints turned back by their flip's step, swapped legs exchanged back.
+template <class Components>
+void Pipeline<Components>::own_estimates() noexcept {
+  // Noisy joints low-passed, flipped joints turned back by their flip's step, swapped legs
+  // exchanged back.
   query_input_ = clean_.pose;
-  own_.fill(false);
-  smoothed_own_.fill(false);
-  trust_measured_.fill(false);
+  flags_.own.fill(false);
+  flags_.smoothed_own.fill(false);
+  flags_.trust_measured.fill(false);
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     if (config().noisy_smoothing_s > 0.f && smoothed_valid_[ju] && out_.labels.noisy[ju]) {
-      own_[ju] = smoothed_own_[ju] = true;
+      flags_.own[ju] = flags_.smoothed_own[ju] = true;
       query_input_.local_rotations[ju] = smoothed_.local_rotations[ju];
     }
-    if (valid_[ju] && out_.labels.flipped[ju]) {
+    if (flags_.valid[ju] && out_.labels.flipped[ju]) {
       // a flip keeps what is right in the joint: the motion since, without the flip
-      own_[ju] = true;
+      flags_.own[ju] = true;
       query_input_.local_rotations[ju] =
           math::normalize_or_identity(out_.labels.unflip_left[ju] * clean_.pose.local_rotations[ju] * out_.labels.unflip[ju]);
     }
     // a joint low only under a flipped (or so kept) parent keeps its measured local
     // rotation: the flip turned the parent, not this joint
-    trust_measured_[ju] = valid_[ju] && (low_under(j, out_.labels.flipped) || low_under(j, trust_measured_));
+    flags_.trust_measured[ju] = flags_.valid[ju] && (low_under(j, out_.labels.flipped) || low_under(j, flags_.trust_measured));
   }
   out_.legs_exchanged = try_leg_exchange();
   if (out_.legs_exchanged)
     for (const std::vector<int>* side : {&legs_.a, &legs_.b})
       for (int j : *side) {
-        own_[static_cast<std::size_t>(j)] = true;
-        smoothed_own_[static_cast<std::size_t>(j)] = false;
+        flags_.own[static_cast<std::size_t>(j)] = true;
+        flags_.smoothed_own[static_cast<std::size_t>(j)] = false;
         query_input_.local_rotations[static_cast<std::size_t>(j)] = exchanged_.local_rotations[static_cast<std::size_t>(j)];
       }
+}
 
-  // 2. Eq. 1 with the confident joints and the previous output. A joint with an estimate
-  // of its own is replaced by that estimate, and Eq. 1 takes the estimate as a measured
+template <class Components>
+typename Pipeline<Components>::Needs Pipeline<Components>::choose_replaced() noexcept {
+  // Eq. 1 takes the confident joints and the previous output. A joint with an estimate of
+  // its own is replaced by that estimate, and Eq. 1 takes the estimate as a measured
   // joint: the database is searched only for the joints left without one.
-  bool any_own = false, any_smoothed = false, needs_database = false;
+  Needs needs;
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
-    const bool confident = valid_[ju] && (out_.labels.label[ju] == Label::confident || trust_measured_[ju]);
-    if (confident && own_[ju]) {  // a confident joint keeps its measurement
-      own_[ju] = smoothed_own_[ju] = false;
+    const bool confident = flags_.valid[ju] && (out_.labels.label[ju] == Label::confident || flags_.trust_measured[ju]);
+    if (confident && flags_.own[ju]) {  // a confident joint keeps its measurement
+      flags_.own[ju] = flags_.smoothed_own[ju] = false;
       query_input_.local_rotations[ju] = clean_.pose.local_rotations[ju];
     }
-    query_.confident[ju] = confident || own_[ju];
-    replace_[ju] = !confident;
-    any_own = any_own || own_[ju];
-    any_smoothed = any_smoothed || smoothed_own_[ju];
-    needs_database = needs_database || (!confident && !own_[ju]);
+    query_.confident[ju] = confident || flags_.own[ju];
+    flags_.replace[ju] = !confident;
+    needs.any_own = needs.any_own || flags_.own[ju];
+    needs.any_smoothed = needs.any_smoothed || flags_.smoothed_own[ju];
+    needs.database = needs.database || (!confident && !flags_.own[ju]);
   }
   query_.input = &query_input_;
   query_.previous_output = have_previous_ ? &previous_output_ : nullptr;
   query_.weights = &config().weights;
   query_.top_k = config().search_top_k;
   query_.work_limit = config().search_work_limit;
+  return needs;
+}
 
-  int candidate_count = 0;
+template <class Components>
+int Pipeline<Components>::search_database(const Needs& needs) noexcept {
   result_.match_count = 0;
   result_.complete = true;
   out_.from_history = false;
-  if (needs_database && database_->sample_count() > 0) {
-    solver_.solve(query_, result_);
-    keep_matches_apart();
-    blend_candidates(have_previous_ ? previous_output_ : clean_.pose);
-    candidate_count = result_.match_count + 1;
-    for (int j = 0; j < joint_count_; ++j)
-      if (own_[static_cast<std::size_t>(j)])
-        for (int i = 0; i < candidate_count; ++i)
-          candidates_[static_cast<std::size_t>(i)].local_rotations[static_cast<std::size_t>(j)] = query_input_.local_rotations[static_cast<std::size_t>(j)];
-  }
+  if (!needs.database || database_->sample_count() == 0) return 0;
+  solver_.solve(query_, result_);
+  keep_matches_apart();
+  blend_candidates(have_previous_ ? previous_output_ : clean_.pose);
+  const int candidate_count = result_.match_count + 1;
+  for (int j = 0; j < joint_count_; ++j)
+    if (flags_.own[static_cast<std::size_t>(j)])
+      for (int i = 0; i < candidate_count; ++i)
+        candidates_[static_cast<std::size_t>(i)].local_rotations[static_cast<std::size_t>(j)] = query_input_.local_rotations[static_cast<std::size_t>(j)];
+  return candidate_count;
+}
+
+template <class Components>
+int Pipeline<Components>::fall_back(const Needs& needs, int candidate_count) noexcept {
   const bool database_match = candidate_count > 0;
-  if (candidate_count == 0 && (any_own || needs_database)) {
+  if (candidate_count == 0 && (needs.any_own || needs.database)) {
     // No database candidate (every replaced joint has its own estimate, or the database
     // is empty): candidate 0 starts as the measurement with the own estimates in place.
     candidates_[0] = query_input_;
     candidate_ptr_[0] = &candidates_[0];
-    if (any_own) candidate_count = 1;
+    if (needs.any_own) candidate_count = 1;
   }
-  if (history_.size() > 0 && (needs_database || (any_smoothed && config().noisy_history_weight > 0.f))) {
+  if (history_.size() > 0 && (needs.database || (needs.any_smoothed && config().noisy_history_weight > 0.f))) {
     out_.from_history = take_history(database_match);
     if (out_.from_history) candidate_count = std::max(candidate_count, 1);
   }
+  return candidate_count;
+}
 
-  // 3. Integration into the output pose.
-  IntegratorInput in;
-  in.dt_s = have_previous_ ? clean_.time_s - last_time_s_ : 0.0;
-  in.measured = &clean_.pose;
-  in.measured_valid = &valid_;
-  in.replace = &replace_;
-  in.candidates = candidate_ptr_.data();
-  in.candidate_count = candidate_count;
-  in.fade_in_fast = &own_;
+template <class Components>
+void Pipeline<Components>::mark_fades() noexcept {
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     // A noisy joint has shaken for a few frames before the jitter test saw it (two
     // reversals): when it turns low, its fade starts from its low-passed measurement.
-    seen_late_[ju] = out_.labels.noisy[ju] && smoothed_valid_[ju];
+    flags_.seen_late[ju] = out_.labels.noisy[ju] && smoothed_valid_[ju];
     // HARM GUARD: a joint low only for moving abruptly, whose measurement the body can take
     // (in range, not inside the body), may well be right: its fade starts from the live
     // measurement, so the replacement moves it little before re-acquisition ends the flag;
     // the same for its children that are low only under it.
     const bool plausible = out_.labels.range_of_motion[ju] <= config().confidence.range_enter_rad &&
                            out_.labels.interference[ju] <= config().confidence.interference_enter_m;
-    doubtful_[ju] = valid_[ju] && !own_[ju] && ((out_.labels.abrupt[ju] && plausible) || low_under(j, doubtful_));
+    flags_.doubtful[ju] = flags_.valid[ju] && !flags_.own[ju] && ((out_.labels.abrupt[ju] && plausible) || low_under(j, flags_.doubtful));
   }
-  in.seen_late = &seen_late_;
+}
+
+template <class Components>
+void Pipeline<Components>::integrate(int candidate_count) noexcept {
+  IntegratorInput in;
+  in.dt_s = have_previous_ ? clean_.time_s - last_time_s_ : 0.0;
+  in.measured = &clean_.pose;
+  in.measured_valid = &flags_.valid;
+  in.replace = &flags_.replace;
+  in.candidates = candidate_ptr_.data();
+  in.candidate_count = candidate_count;
+  in.fade_in_fast = &flags_.own;
+  in.seen_late = &flags_.seen_late;
   in.onset_rotations = &smoothed_;
-  in.doubtful = &doubtful_;
+  in.doubtful = &flags_.doubtful;
   out_.candidate_used = integrator_.integrate(in, out_.pose, out_.replacement_weight);
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     out_.replaced[ju] = out_.replacement_weight[ju] > 0.f;
-    out_.own_estimate[ju] = replace_[ju] && own_[ju];
+    out_.own_estimate[ju] = flags_.replace[ju] && flags_.own[ju];
   }
   out_.match_count = result_.match_count;
   out_.matches = result_.matches;
   out_.search_complete = result_.complete;
+}
 
+template <class Components>
+void Pipeline<Components>::remember_frame() noexcept {
   update_history();
   previous_output_ = out_.pose;
   have_previous_ = true;
   last_time_s_ = clean_.time_s;
-  return out_;
 }
 
 template <class Components>
 bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
   StreamHistory::Mask needed;  // the joints left for the database
   for (int j = 0; j < joint_count_; ++j)
-    if (replace_[static_cast<std::size_t>(j)] && !own_[static_cast<std::size_t>(j)]) needed.set(static_cast<std::size_t>(j));
+    if (flags_.replace[static_cast<std::size_t>(j)] && !flags_.own[static_cast<std::size_t>(j)]) needed.set(static_cast<std::size_t>(j));
   history_.prepare(query_input_, query_.confident, config().weights, needed);
   std::array<int, kMaxTopK> slots{};
   std::array<float, kMaxTopK> costs{};
@@ -760,14 +833,14 @@ bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
   bool used = false;
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
-    if (!replace_[ju] || !trusted.test(ju)) continue;
+    if (!flags_.replace[ju] || !trusted.test(ju)) continue;
     const glm::quat h = j == 0 ? shown_root(q[0], facing) : q[j];
-    if (smoothed_own_[ju] && share > 0.f) {  // a noisy joint: its low-passed value towards the history's
+    if (flags_.smoothed_own[ju] && share > 0.f) {  // a noisy joint: its low-passed value towards the history's
       candidate.local_rotations[ju] = math::slerp(candidate.local_rotations[ju], h, share);
       used = true;
       continue;
     }
-    if (own_[ju]) continue;
+    if (flags_.own[ju]) continue;
     used = true;
     candidate.local_rotations[ju] = h;
   }
@@ -801,7 +874,7 @@ void Pipeline<Components>::update_history() noexcept {
   StreamHistory::Mask trusted;
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
-    if (valid_[ju] && out_.labels.label[ju] == Label::confident) trusted.set(ju);
+    if (flags_.valid[ju] && out_.labels.label[ju] == Label::confident) trusted.set(ju);
   }
   const StreamHistory::Mask turned = was_trusted_ & ~trusted;  // trusted last frame, not now
   was_trusted_ = trusted;
