@@ -382,12 +382,75 @@ class JointConfidence {
   /// Rounding allowance of summed time steps (s): 3 steps of 1/30 s reach 0.1 s.
   static constexpr float kTimeSlack = 1e-4f;
   void setup();
+  using RingEntry = detail_confidence::MotionRing::Joint;
+  /// This frame's time, as the cues see it (frame_time).
+  struct FrameTime {
+    double now = 0.0;         ///< the frame's time (s)
+    double dt = 0.0;          ///< the step from the previous frame (0 for the first)
+    double frame_dt = 0.0;    ///< the step for the time counters: at most max_dt_s, 0 when the clock went back
+    bool judge_time = false;  ///< the step lies in [min_dt_s, max_dt_s]: motion is judged
+    int base = -1;            ///< the ring slot of continuity's baseline (-1: none yet)
+  };
+
+  // evaluate()'s steps, in order.
+  /// The time step (and, when the clock went back, holds and latches cut to the new clock).
+  FrameTime frame_time(const Frame& frame) noexcept;
+  /// Pass 1 for joint j: its outputs cleared, then the sensor, continuity and range-of-motion
+  /// cues (a missing joint: labelled missing, its history forgotten).
+  void joint_cues(int j, const Frame& frame, const FrameTime& t, ConfidenceLabels& out, bool& any_moving) noexcept;
+  void clear_labels(std::size_t ju, ConfidenceLabels& out) const noexcept;
+  /// A missing joint: every per-joint history restarts.
+  void forget(std::size_t ju) noexcept;
+  /// The sensor cue: low when the sensor only inferred the joint or is unsure of it.
+  bool sensor_cue(JointState state, float given) const noexcept {
+    return (state == JointState::inferred && config_.inferred_is_low) || (given >= 0.f && given < config_.sensor_confidence_min);
+  }
+  /// The continuity score of joint j (rotations, then root positions) and its history updated.
+  float continuity_cue(int j, const glm::quat& q, const Frame& frame, const FrameTime& t, bool sensor_back, bool& any_moving) noexcept;
+  /// The range-of-motion score of joint j (0 where it is not judged or its convention gate holds).
+  float range_of_motion_cue(int j, const glm::quat& q, double now) noexcept;
+  /// range_of_motion_convention_gated: true while the joint is not judged (waiting, or found
+  /// to follow another convention).
+  bool convention_gate(std::size_t ju, float rom, double now) noexcept;
+  /// Once the whole frame is known: the frozen rule, the continuity hold and joint j's label.
+  void decide_joint(int j, const FrameTime& t, bool any_moving, ConfidenceLabels& out) noexcept;
+  void frozen_cue(std::size_t ju, double frame_dt, bool any_moving, float& cont) noexcept;
+  /// The continuity hold with re-acquisition and the minimum run; true when the cue fires.
+  bool continuity_hold(std::size_t ju, float cont, const FrameTime& t) noexcept;
+  /// A held roll flip: the rotation that turns the joint back (ConfidenceLabels::unflip).
+  void flip_repair(int j, ConfidenceLabels& out) const noexcept;
+  /// Pass 2: the interference cue (capsule contacts and crossed legs) and its hysteresis.
+  void interference_cue(const Frame& frame, double frame_dt, ConfidenceLabels& out) noexcept;
+  /// blamed_ of `joint` and the limb joints above it raised to `depth`.
+  void blame(int joint, float depth) noexcept;
+  void blame_crossed_legs() noexcept;
+  void blame_contacts(int count, const ConfidenceLabels& out) noexcept;
+  /// Pass 3: a low parent makes its confident children low.
+  void hierarchy_cue(ConfidenceLabels& out) const noexcept;
+  /// was_confident_ for the next frame's flip tests.
+  void remember_trusted(const ConfidenceLabels& out) noexcept;
+
   /// The continuity cue of joint j with rotation q (pass 1): its score, the ring entry of
   /// this frame, and the frozen / moving bookkeeping. `base` is the baseline's ring slot
   /// (-1 none), `frame_dt` this frame's time step, judged when `judge_time`; `sensor_back`:
   /// the sensor vouches for the joint again after not doing so in the previous frame.
   float continuity(int j, const glm::quat& q, double now, double frame_dt, bool judge_time, int base, bool sensor_back,
-                   detail_confidence::MotionRing::Joint& entry, bool& any_moving) noexcept;
+                   RingEntry& entry, bool& any_moving) noexcept;
+  // continuity()'s parts: d is this frame's single-frame step, `step` its angle.
+  /// A step that ends a fault already seen (true: the chain restarts, nothing fires).
+  bool resumption(std::size_t ju, const glm::quat& d, float step, double now, bool sensor_back) noexcept;
+  /// Speed, acceleration, jitter and excess path over the baseline; fills entry's velocity.
+  float over_baseline(int j, const glm::quat& q, double now, int base, RingEntry& entry) noexcept;
+  void acceleration(std::size_t ju, const glm::vec3& w, float speed, double span, const RingEntry& b, float& cont) noexcept;
+  void jitter(std::size_t ju, const glm::vec3& w, float speed, const RingEntry& b, RingEntry& entry, float& cont) noexcept;
+  void excess_path(std::size_t ju, float speed, double span, const RingEntry& b, const RingEntry& entry, float& cont) noexcept;
+  /// The flip latch: released by the step back (or its time limit), set by a large step.
+  void flip_latch(int j, const glm::quat& q, const glm::quat& d, float step, double now) noexcept;
+  void record_flip(int j, const glm::quat& q, const glm::quat& d, float step, double now) noexcept;
+  /// The child's step that undoes its parent's roll flip in the same frame.
+  void follows_parent_flip(int j, const glm::quat& q, float step, double now) noexcept;
+  /// The frozen run's bookkeeping (still_s_, ever_moved_, any_moving).
+  void frozen_run(std::size_t ju, float step, double dt, bool& any_moving) noexcept;
   /// ConfidenceConfig::continuity_scale of joint j (1 where it is not positive).
   float continuity_scale(std::size_t j) const noexcept { return config_.continuity_scale[j] > 0.f ? config_.continuity_scale[j] : 1.f; }
   /// One frame of a cue's hysteresis: active above `enter`, released once the score stayed
@@ -614,10 +677,9 @@ void JointConfidence<Limits>::reset() noexcept {
 
 template <class Limits>
 float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now, double dt, bool judge_time, int base,
-                                          bool sensor_back, detail_confidence::MotionRing::Joint& entry, bool& any_moving) noexcept {
-  const ConfidenceConfig& c = config_;
+                                          bool sensor_back, RingEntry& entry, bool& any_moving) noexcept {
   const auto ju = static_cast<std::size_t>(j);
-  entry = detail_confidence::MotionRing::Joint{};
+  entry = RingEntry{};
   entry.rotation = q;
   speed_[ju] = 0.f;
   sudden_[ju] = false;
@@ -627,12 +689,26 @@ float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now,
     if (have_prev_[ju] && roll_flip_[ju]) latch_step_rad_[ju] = flip_rad_[ju] = 0.f;
     return 0.f;
   }
-  const detail_confidence::MotionRing::Joint& prev = ring_.at((ring_.head - 1 + detail_confidence::MotionRing::kFrames) % detail_confidence::MotionRing::kFrames, j);
+  const RingEntry& prev = ring_.at((ring_.head - 1 + detail_confidence::MotionRing::kFrames) % detail_confidence::MotionRing::kFrames, j);
   // The single-frame step: flips, resumptions and frozen runs are events between two frames.
   const glm::quat d = glm::conjugate(prev_rotation_[ju]) * q;  // this frame's step, in the bone's frame
   const float step = glm::length(detail_confidence::rotation_vector(d));
-  const float scale = continuity_scale(ju);
   float cont = 0.f;
+  if (resumption(ju, d, step, now, sensor_back)) {
+    latch_step_rad_[ju] = 0.f;
+    chain_seq_[ju] = ring_.next_seq;
+  } else {
+    entry.path_rad = prev.path_rad + static_cast<double>(step);
+    cont = over_baseline(j, q, now, base, entry);
+    flip_latch(j, q, d, step, now);
+    if (latch_step_rad_[ju] > 0.f) cont = std::max(cont, 1.f);
+  }
+  frozen_run(ju, step, dt, any_moving);
+  return cont;
+}
+
+template <class Limits>
+bool JointConfidence<Limits>::resumption(std::size_t ju, const glm::quat& d, float step, double now, bool sensor_back) noexcept {
   // RESUMPTION: the step that ends a fault already seen is the tracker coming back, not a
   // new jump -- (a) the step out of a frozen run (the stale value is replaced by the
   // current one), (b) the step that undoes a recorded flip (its composition with the
@@ -642,6 +718,7 @@ float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now,
   // sensor_confidence_min, this one not): the measurement coming back. Such a step does not fire, ends any
   // hold, and restarts the derivative chain (the velocity across the step is the fault's,
   // not the motion's).
+  const ConfidenceConfig& c = config_;
   bool& resumed = resumed_[ju];
   resumed = c.resume_after_faults && ((step >= c.frozen_epsilon_rad && frozen_active_[ju]) || sensor_back);
   if (flip_rad_[ju] > 0.f && now >= flip_until_s_[ju]) flip_rad_[ju] = 0.f;
@@ -649,94 +726,138 @@ float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now,
     resumed = true;
     flip_rad_[ju] = 0.f;
   }
-  if (resumed) {
-    latch_step_rad_[ju] = 0.f;
-    chain_seq_[ju] = ring_.next_seq;
-  } else {
-    entry.path_rad = prev.path_rad + static_cast<double>(step);
-    // Speed and acceleration over the baseline (the frame continuity_baseline_s back, if
-    // it belongs to this joint's chain).
-    const detail_confidence::MotionRing::Joint* b =
-        base >= 0 && ring_.seq[static_cast<std::size_t>(base)] >= chain_seq_[ju] ? &ring_.at(base, j) : nullptr;
-    const double span = b ? now - ring_.time_s[static_cast<std::size_t>(base)] : 0.0;
-    if (b && span >= c.min_dt_s && span <= c.max_dt_s) {
-      const glm::vec3 w = detail_confidence::rotation_vector(glm::conjugate(b->rotation) * q) / static_cast<float>(span);
-      const float speed = glm::length(w);
-      speed_[ju] = speed;
-      cont = b->has_velocity ? 0.f : speed / (c.speed_max_rad_s * scale);
-      if (b->has_velocity) {
-        const double mean_dt = 0.5 * (span + static_cast<double>(b->dt_s));
-        const glm::vec3& w0 = b->velocity;
-        const float accel = glm::length(w - w0) / static_cast<float>(mean_dt);
-        cont = std::max(cont, accel / (c.accel_max_rad_s2 * scale));
-        // a high speed counts when it was reached suddenly (a jump), not when a fast
-        // swing got there smoothly (dance, kicks)
-        if (accel >= c.speed_accel_min_rad_s2 * scale) cont = std::max(cont, speed / (c.speed_max_rad_s * scale));
-        sudden_[ju] = cont >= 1.f;  // before the tests of motion patterns below
-        const float vmin = c.jitter_speed_min_rad_s * scale;
-        const bool reversal = speed > vmin && glm::length(w0) > vmin && glm::dot(w, w0) < 0.f;
-        entry.reversals = reversal ? b->reversals + 1 : 0;
-        if (c.jitter_reversals > 0 && entry.reversals >= c.jitter_reversals) {
-          cont = std::max(cont, 1.f);
-          oscillating_[ju] = true;
-        }
-      }
-      // back and forth within the baseline (several frames of it at high rates): the path
-      // of the single-frame steps beyond the net rotation, as a speed. Smooth motion goes
-      // one way within 1/30 s (excess ~ 0; at 30 fps the baseline is one step, exactly 0),
-      // a tracker shaking at the frame rate goes back and forth.
-      const double excess = (entry.path_rad - b->path_rad - static_cast<double>(speed) * span) / span;
-      if (excess >= static_cast<double>(c.speed_max_rad_s * scale)) {
-        cont = std::max(cont, 1.f);
-        oscillating_[ju] = true;
-      }
-      entry.velocity = w;
-      entry.dt_s = static_cast<float>(span);
-      entry.has_velocity = true;
-    }
-    // flips: held until the step back (or the latch's time limit)
-    if (latch_step_rad_[ju] > 0.f &&
-        (step >= 0.5f * latch_step_rad_[ju] || now >= latch_until_s_[ju] || math::geodesic_angle(q, latch_from_[ju]) < 0.5f * latch_step_rad_[ju])) {
-      latch_step_rad_[ju] = 0.f;  // released (flipped back, or back where it was); this frame's step still counts
-    } else if (c.jump_latch_rad > 0.f && step >= c.jump_latch_rad) {
-      latch_step_rad_[ju] = step;
-      latch_from_[ju] = prev_rotation_[ju];
-      flip_step_[ju] = d;
-      flip_rad_[ju] = step;
-      // A ROLL FLIP (the step turns the bone about itself, where it points stays: its swing
-      // about the bone axis under a quarter of the step) is the tracker's classic twist
-      // error: held until its undo, as long as it is remembered, and repairable in place
-      // (ConfidenceLabels::flipped). Any other jump this large is held for jump_latch_max_s.
-      // Only out of a trusted rotation: a large step after the joint was low (garbage, a
-      // fault) is as likely the tracker coming back.
-      const math::SwingTwist st = math::swing_twist(d, bone_axis_[ju]);
-      roll_flip_[ju] = was_confident_[ju] && math::angle(st.swing) < 0.25f * step;
-      flip_twist_[ju] = st.twist;
-      flip_at_s_[ju] = now;
-      // A tracker that flips a bone's roll in its GLOBAL orientation turns the child's local
-      // rotation the other way in the same frame (the child's global orientation stays):
-      // such a step follows the parent's flip, and is repaired with it.
-      const int p = skeleton_.parent(j);
-      follows_parent_[ju] = false;
-      if (p >= 0 && roll_flip_[static_cast<std::size_t>(p)] && flip_at_s_[static_cast<std::size_t>(p)] == now &&
-          latch_step_rad_[static_cast<std::size_t>(p)] > 0.f) {
-        const auto pu = static_cast<std::size_t>(p);
-        const glm::quat before = latch_from_[pu] * prev_rotation_[ju], after = latch_from_[pu] * flip_step_[pu] * q;
-        follows_parent_[ju] = was_confident_[ju] && math::geodesic_angle(before, after) < 0.25f * step;
-        roll_flip_[ju] = roll_flip_[ju] || follows_parent_[ju];
-      }
-      latch_until_s_[ju] = now + static_cast<double>(roll_flip_[ju] ? std::max(c.jump_latch_max_s, c.flip_memory_s) : c.jump_latch_max_s);
-      // The record outlives the latch (an undo after it still is an undo) but not for
-      // ever: state older than that must not change labels (a garbage step would otherwise
-      // turn some unrelated step seconds later into a "resumption";
-      // tests/test_pipeline_abuse.cpp checks recovery within 30 frames).
-      flip_until_s_[ju] = now + static_cast<double>(c.flip_memory_s);
-    }
-    if (latch_step_rad_[ju] > 0.f) cont = std::max(cont, 1.f);
+  return resumed;
+}
+
+template <class Limits>
+float JointConfidence<Limits>::over_baseline(int j, const glm::quat& q, double now, int base, RingEntry& entry) noexcept {
+  // Speed and acceleration over the baseline (the frame continuity_baseline_s back, if
+  // it belongs to this joint's chain).
+  const ConfidenceConfig& c = config_;
+  const auto ju = static_cast<std::size_t>(j);
+  const RingEntry* b = base >= 0 && ring_.seq[static_cast<std::size_t>(base)] >= chain_seq_[ju] ? &ring_.at(base, j) : nullptr;
+  const double span = b ? now - ring_.time_s[static_cast<std::size_t>(base)] : 0.0;
+  if (!(b && span >= c.min_dt_s && span <= c.max_dt_s)) return 0.f;
+  const glm::vec3 w = detail_confidence::rotation_vector(glm::conjugate(b->rotation) * q) / static_cast<float>(span);
+  const float speed = glm::length(w);
+  const float scale = continuity_scale(ju);
+  speed_[ju] = speed;
+  float cont = b->has_velocity ? 0.f : speed / (c.speed_max_rad_s * scale);
+  if (b->has_velocity) {
+    acceleration(ju, w, speed, span, *b, cont);
+    jitter(ju, w, speed, *b, entry, cont);
   }
-  // frozen: exact repeats after the joint has been seen moving (judged in evaluate, once
+  excess_path(ju, speed, span, *b, entry, cont);
+  entry.velocity = w;
+  entry.dt_s = static_cast<float>(span);
+  entry.has_velocity = true;
+  return cont;
+}
+
+template <class Limits>
+void JointConfidence<Limits>::acceleration(std::size_t ju, const glm::vec3& w, float speed, double span, const RingEntry& b,
+                                           float& cont) noexcept {
+  const ConfidenceConfig& c = config_;
+  const float scale = continuity_scale(ju);
+  const double mean_dt = 0.5 * (span + static_cast<double>(b.dt_s));
+  const float accel = glm::length(w - b.velocity) / static_cast<float>(mean_dt);
+  cont = std::max(cont, accel / (c.accel_max_rad_s2 * scale));
+  // a high speed counts when it was reached suddenly (a jump), not when a fast
+  // swing got there smoothly (dance, kicks)
+  if (accel >= c.speed_accel_min_rad_s2 * scale) cont = std::max(cont, speed / (c.speed_max_rad_s * scale));
+  sudden_[ju] = cont >= 1.f;  // before the tests of motion patterns (jitter, excess path)
+}
+
+template <class Limits>
+void JointConfidence<Limits>::jitter(std::size_t ju, const glm::vec3& w, float speed, const RingEntry& b, RingEntry& entry,
+                                     float& cont) noexcept {
+  // consecutive reversals of the baseline velocity, each above the jitter speed
+  const ConfidenceConfig& c = config_;
+  const float vmin = c.jitter_speed_min_rad_s * continuity_scale(ju);
+  const glm::vec3& w0 = b.velocity;
+  const bool reversal = speed > vmin && glm::length(w0) > vmin && glm::dot(w, w0) < 0.f;
+  entry.reversals = reversal ? b.reversals + 1 : 0;
+  if (c.jitter_reversals > 0 && entry.reversals >= c.jitter_reversals) {
+    cont = std::max(cont, 1.f);
+    oscillating_[ju] = true;
+  }
+}
+
+template <class Limits>
+void JointConfidence<Limits>::excess_path(std::size_t ju, float speed, double span, const RingEntry& b, const RingEntry& entry,
+                                          float& cont) noexcept {
+  // back and forth within the baseline (several frames of it at high rates): the path
+  // of the single-frame steps beyond the net rotation, as a speed. Smooth motion goes
+  // one way within 1/30 s (excess ~ 0; at 30 fps the baseline is one step, exactly 0),
+  // a tracker shaking at the frame rate goes back and forth.
+  const double excess = (entry.path_rad - b.path_rad - static_cast<double>(speed) * span) / span;
+  if (excess >= static_cast<double>(config_.speed_max_rad_s * continuity_scale(ju))) {
+    cont = std::max(cont, 1.f);
+    oscillating_[ju] = true;
+  }
+}
+
+template <class Limits>
+void JointConfidence<Limits>::flip_latch(int j, const glm::quat& q, const glm::quat& d, float step, double now) noexcept {
+  // flips: held until the step back (or the latch's time limit)
+  const auto ju = static_cast<std::size_t>(j);
+  if (latch_step_rad_[ju] > 0.f &&
+      (step >= 0.5f * latch_step_rad_[ju] || now >= latch_until_s_[ju] || math::geodesic_angle(q, latch_from_[ju]) < 0.5f * latch_step_rad_[ju])) {
+    latch_step_rad_[ju] = 0.f;  // released (flipped back, or back where it was); this frame's step still counts
+  } else if (config_.jump_latch_rad > 0.f && step >= config_.jump_latch_rad) {
+    record_flip(j, q, d, step, now);
+  }
+}
+
+template <class Limits>
+void JointConfidence<Limits>::record_flip(int j, const glm::quat& q, const glm::quat& d, float step, double now) noexcept {
+  const ConfidenceConfig& c = config_;
+  const auto ju = static_cast<std::size_t>(j);
+  latch_step_rad_[ju] = step;
+  latch_from_[ju] = prev_rotation_[ju];
+  flip_step_[ju] = d;
+  flip_rad_[ju] = step;
+  // A ROLL FLIP (the step turns the bone about itself, where it points stays: its swing
+  // about the bone axis under a quarter of the step) is the tracker's classic twist
+  // error: held until its undo, as long as it is remembered, and repairable in place
+  // (ConfidenceLabels::flipped). Any other jump this large is held for jump_latch_max_s.
+  // Only out of a trusted rotation: a large step after the joint was low (garbage, a
+  // fault) is as likely the tracker coming back.
+  const math::SwingTwist st = math::swing_twist(d, bone_axis_[ju]);
+  roll_flip_[ju] = was_confident_[ju] && math::angle(st.swing) < 0.25f * step;
+  flip_twist_[ju] = st.twist;
+  flip_at_s_[ju] = now;
+  follows_parent_flip(j, q, step, now);
+  latch_until_s_[ju] = now + static_cast<double>(roll_flip_[ju] ? std::max(c.jump_latch_max_s, c.flip_memory_s) : c.jump_latch_max_s);
+  // The record outlives the latch (an undo after it still is an undo) but not for
+  // ever: state older than that must not change labels (a garbage step would otherwise
+  // turn some unrelated step seconds later into a "resumption";
+  // tests/test_pipeline_abuse.cpp checks recovery within 30 frames).
+  flip_until_s_[ju] = now + static_cast<double>(c.flip_memory_s);
+}
+
+template <class Limits>
+void JointConfidence<Limits>::follows_parent_flip(int j, const glm::quat& q, float step, double now) noexcept {
+  // A tracker that flips a bone's roll in its GLOBAL orientation turns the child's local
+  // rotation the other way in the same frame (the child's global orientation stays):
+  // such a step follows the parent's flip, and is repaired with it.
+  const auto ju = static_cast<std::size_t>(j);
+  const int p = skeleton_.parent(j);
+  follows_parent_[ju] = false;
+  if (p >= 0 && roll_flip_[static_cast<std::size_t>(p)] && flip_at_s_[static_cast<std::size_t>(p)] == now &&
+      latch_step_rad_[static_cast<std::size_t>(p)] > 0.f) {
+    const auto pu = static_cast<std::size_t>(p);
+    const glm::quat before = latch_from_[pu] * prev_rotation_[ju], after = latch_from_[pu] * flip_step_[pu] * q;
+    follows_parent_[ju] = was_confident_[ju] && math::geodesic_angle(before, after) < 0.25f * step;
+    roll_flip_[ju] = roll_flip_[ju] || follows_parent_[ju];
+  }
+}
+
+template <class Limits>
+void JointConfidence<Limits>::frozen_run(std::size_t ju, float step, double dt, bool& any_moving) noexcept {
+  // frozen: exact repeats after the joint has been seen moving (judged in frozen_cue, once
   // the whole frame is known: a frame where nothing moves is a still scene)
-  if (step < c.frozen_epsilon_rad) {
+  if (step < config_.frozen_epsilon_rad) {
     still_s_[ju] += static_cast<float>(dt);
   } else {
     still_s_[ju] = 0.f;
@@ -745,232 +866,245 @@ float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now,
       any_moving = true;
     }
   }
-  return cont;
 }
 
 template <class Limits>
 void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out) noexcept {
   const int n = skeleton_.joint_count();
   POSEGRAFT_ASSERT(frame.joint_count() == n, "frame and skeleton joint counts differ");
-  const ConfidenceConfig& c = config_;
   out.joint_count = n;
+  const FrameTime t = frame_time(frame);  // the time step, and continuity's baseline slot
+  bool any_moving = false;
+  // pass 1: the cues of each joint alone (sensor, continuity, range of motion)
+  for (int j = 0; j < n; ++j) joint_cues(j, frame, t, out, any_moving);
+  // frozen joints (once the whole frame is known), the continuity hold, the labels
+  for (int j = 0; j < n; ++j)
+    if (out.label[static_cast<std::size_t>(j)] != Label::missing && evaluated_[static_cast<std::size_t>(j)])
+      decide_joint(j, t, any_moving, out);
+  ring_.push(t.now, entries_, n);
+  prev_time_s_ = frame.time_s;
+  have_time_ = true;
+  interference_cue(frame, t.frame_dt, out);  // pass 2: the body's capsules
+  hierarchy_cue(out);                        // pass 3: parents before children
+  remember_trusted(out);
+}
 
-  // time step
-  double dt = 0.0;
-  bool judge_time = false;
+template <class Limits>
+typename JointConfidence<Limits>::FrameTime JointConfidence<Limits>::frame_time(const Frame& frame) noexcept {
+  const ConfidenceConfig& c = config_;
+  FrameTime t;
   if (have_time_) {
-    dt = frame.time_s - prev_time_s_;
-    judge_time = dt >= c.min_dt_s && dt <= c.max_dt_s;
+    t.dt = frame.time_s - prev_time_s_;
+    t.judge_time = t.dt >= c.min_dt_s && t.dt <= c.max_dt_s;
     // The clock went back (a sensor clock glitch): a hold or flip latch set on the old
     // clock would otherwise last as long as the jump (found by tests/test_pipeline_abuse.cpp).
-    if (dt < 0.0)
-      for (int j = 0; j < n; ++j) {
+    if (t.dt < 0.0)
+      for (int j = 0; j < skeleton_.joint_count(); ++j) {
         const auto ju = static_cast<std::size_t>(j);
         continuity_until_s_[ju] = std::min(continuity_until_s_[ju], frame.time_s + static_cast<double>(c.continuity_hold_s));
         latch_until_s_[ju] = std::min(latch_until_s_[ju], frame.time_s + static_cast<double>(c.jump_latch_max_s));
         flip_until_s_[ju] = std::min(flip_until_s_[ju], frame.time_s + static_cast<double>(c.flip_memory_s));
       }
   }
-  const double now = frame.time_s;
+  t.now = frame.time_s;
   // This frame's duration for the cues' time counters (hysteresis, frozen runs): its step,
   // at most max_dt_s; nothing for the first frame or a clock that went back.
-  const double frame_dt = judge_time ? dt : have_time_ && dt > c.max_dt_s ? c.max_dt_s : 0.0;
-  const int base = ring_.base(now, c.continuity_baseline_s);
-  bool any_moving = false;
+  t.frame_dt = t.judge_time ? t.dt : have_time_ && t.dt > c.max_dt_s ? c.max_dt_s : 0.0;
+  t.base = ring_.base(t.now, c.continuity_baseline_s);
+  return t;
+}
 
-  // --- pass 1: per-joint cues (sensor, continuity, range of motion) -----------------
-  for (int j = 0; j < n; ++j) {
-    const auto ju = static_cast<std::size_t>(j);
-    const JointState state = frame.state[ju];
-    const float given = frame.confidence[ju];
-    out.sensor[ju] = given >= 0.f ? given : (state == JointState::tracked ? 1.f : state == JointState::inferred ? 0.5f : 0.f);
-    out.continuity[ju] = 0.f;
-    out.range_of_motion[ju] = 0.f;
-    out.interference[ju] = 0.f;
-    out.label[ju] = Label::confident;
-    out.decided_by[ju] = Cue::none;
-    out.evaluated[ju] = evaluated_[ju];
-    out.noisy[ju] = false;
-    out.flipped[ju] = false;
-    out.abrupt[ju] = false;
-    out.unflip[ju] = math::identity();
-    out.unflip_left[ju] = math::identity();
-    const int p = skeleton_.parent(j);
-    unknown_[ju] = state == JointState::missing || (p >= 0 && unknown_[static_cast<std::size_t>(p)]);
-    if (state == JointState::missing) {
-      out.label[ju] = Label::missing;
-      out.decided_by[ju] = Cue::sensor;
-      have_prev_[ju] = false;  // the value is meaningless: restart the history
-      have_prev_position_[ju] = false;
-      latch_step_rad_[ju] = 0.f;
-      flip_rad_[ju] = 0.f;
-      frozen_active_[ju] = false;
-      oscillating_[ju] = false;
-      abrupt_[ju] = false;
-      continuity_run_s_[ju] = 0.f;
-      still_s_[ju] = 0.f;
-      sensor_low_[ju] = false;
-      calm_s_[ju] = 0.f;
-      range_active_[ju] = false;
-      interference_active_[ju] = false;
-      continue;
-    }
-    const bool sensor_was_low = sensor_low_[ju];  // the previous frame's
-    sensor_low_[ju] = false;
-    if (!evaluated_[ju]) continue;
-    const glm::quat q = math::normalize_or_identity(frame.pose.local_rotations[ju]);
-
-    // sensor
-    bool sensor_low = (state == JointState::inferred && c.inferred_is_low) || (given >= 0.f && given < c.sensor_confidence_min);
-
-    float cont = continuity(j, q, now, dt, judge_time, base, sensor_was_low && !sensor_low, entries_[ju], any_moving);
-    if (c.position_speed_max_m_s > 0.f && frame.has_positions && have_prev_[ju] && judge_time && have_prev_position_[ju]) {
-      const float v = glm::length(frame.position_m[ju] - prev_position_[ju]) / static_cast<float>(dt);
-      cont = std::max(cont, v / c.position_speed_max_m_s);
-    }
-    if (frame.has_positions) {
-      prev_position_[ju] = frame.position_m[ju];
-      have_prev_position_[ju] = true;
-    }
-    prev_rotation_[ju] = q;
-    have_prev_[ju] = true;
-    out.continuity[ju] = cont;
-
-    // range of motion
-    const bool judged = c.range_of_motion_enabled && c.range_of_motion_joints[ju];
-    float rom = !judged ? 0.f
-                : c.range_of_motion_hinge_bend_only
-                    ? (c.range_of_motion_hyperextension_only[ju] ? detail_confidence::hinge_hyperextension(limits_, j, q)
-                                                             : detail_confidence::hinge_bend_violation(limits_, j, q))
-                    : limits_.violation_rad(j, q);
-    if (judged && c.range_of_motion_convention_gated[ju]) {
-      if (convention_frames_[ju]++ == 0) convention_since_s_[ju] = now;
-      if (rom > c.range_enter_rad) ++convention_out_[ju];
-      const bool waited = now - convention_since_s_[ju] >= static_cast<double>(c.range_convention_wait_s) - 1e-9;
-      if (waited && static_cast<float>(convention_out_[ju]) >= c.range_convention_share * static_cast<float>(convention_frames_[ju]))
-        convention_found_[ju] = true;
-      if (!waited || convention_found_[ju]) rom = 0.f;
-    }
-    out.range_of_motion[ju] = rom;
-    hysteresis(rom, c.range_enter_rad, c.range_exit_rad, frame_dt, range_active_[ju], range_calm_s_[ju]);
-
-    sensor_low_[ju] = sensor_low;
+template <class Limits>
+void JointConfidence<Limits>::joint_cues(int j, const Frame& frame, const FrameTime& t, ConfidenceLabels& out, bool& any_moving) noexcept {
+  const auto ju = static_cast<std::size_t>(j);
+  const JointState state = frame.state[ju];
+  const float given = frame.confidence[ju];
+  clear_labels(ju, out);
+  out.sensor[ju] = given >= 0.f ? given : (state == JointState::tracked ? 1.f : state == JointState::inferred ? 0.5f : 0.f);
+  const int p = skeleton_.parent(j);
+  unknown_[ju] = state == JointState::missing || (p >= 0 && unknown_[static_cast<std::size_t>(p)]);
+  if (state == JointState::missing) {
+    out.label[ju] = Label::missing;
+    out.decided_by[ju] = Cue::sensor;
+    forget(ju);  // the value is meaningless: restart the history
+    return;
   }
-  // frozen joints, and the labels of the joint-wise cues
-  for (int j = 0; j < n; ++j) {
-    const auto ju = static_cast<std::size_t>(j);
-    if (out.label[ju] == Label::missing || !evaluated_[ju]) continue;
-    float& cont = out.continuity[ju];
-    // the repeats span their steps plus this frame's own
-    frozen_active_[ju] = c.frozen_s > 0.f && any_moving && ever_moved_[ju] && still_s_[ju] > 0.f &&
-                         still_s_[ju] + static_cast<float>(frame_dt) >= c.frozen_s - kTimeSlack;
-    if (frozen_active_[ju]) {
-      cont = std::max(cont, 1.f);
-      oscillating_[ju] = false;
-    }
-    if (!c.continuity_enabled) cont = 0.f;
-    if (cont >= 1.f) continuity_until_s_[ju] = now + static_cast<double>(c.continuity_hold_s);
-    // RE-ACQUISITION: the hold ends once the joint's own motion has been consistent for
-    // release_s: it guards the frames right after a jump, not a joint that moves plausibly
-    // again. Consistent: a score below half the threshold, and for a shaking joint (whose
-    // random steps score low on some frames) a speed no reversal counts at.
-    const float vmin = c.jitter_speed_min_rad_s * continuity_scale(ju);
-    const bool consistent = cont < 0.5f && (!oscillating_[ju] || speed_[ju] <= vmin);
-    calm_s_[ju] = consistent ? calm_s_[ju] + static_cast<float>(frame_dt) : 0.f;
-    if (calm_s_[ju] >= c.release_s - kTimeSlack) continuity_until_s_[ju] = -1e300;
-    // a resumption ends the hold, but a low label lasts at least release_s (no flicker, as
-    // for the other cues' hysteresis)
-    float& run = continuity_run_s_[ju];
-    if (resumed_[ju] && run >= c.release_s - kTimeSlack) continuity_until_s_[ju] = -1e300;
-    resumed_[ju] = false;
-    const bool cont_fire = cont >= 1.f || now < continuity_until_s_[ju] - 1e-9 || (run > 0.f && run < c.release_s - kTimeSlack);
-    // the first flagged frame counts with at least a nominal step, so a run always ends
-    run = cont_fire ? run + std::max(static_cast<float>(frame_dt), run > 0.f ? 0.f : kTimeSlack) : 0.f;
-    if (!cont_fire || latch_step_rad_[ju] > 0.f) oscillating_[ju] = false;  // a flip leaves the motion: not noise around it
-    // abrupt: low only because the speed / acceleration tests fired (no flip, freeze or
-    // shaking), a move faster than expected whose measurement may well be right
-    if (cont >= 1.f) abrupt_[ju] = sudden_[ju] && !oscillating_[ju] && latch_step_rad_[ju] <= 0.f && !frozen_active_[ju];
-    if (!cont_fire) abrupt_[ju] = false;
-    if (sensor_low_[ju]) {
-      out.label[ju] = Label::low;
-      out.decided_by[ju] = Cue::sensor;
-    } else if (cont_fire) {
-      out.label[ju] = Label::low;
-      out.decided_by[ju] = Cue::continuity;
-      out.noisy[ju] = oscillating_[ju];
-      out.abrupt[ju] = abrupt_[ju];
-    } else if (range_active_[ju]) {
-      out.label[ju] = Label::low;
-      out.decided_by[ju] = Cue::range_of_motion;
-    }
-    if (cont_fire && latch_step_rad_[ju] > 0.f && flip_rad_[ju] > 0.f && roll_flip_[ju]) {
-      // its own roll turned back (right), or its parent's flip undone (left: the true local
-      // rotation is the parent's flip times the measured one)
-      out.flipped[ju] = true;
-      const int p = skeleton_.parent(j);
-      if (follows_parent_[ju] && p >= 0 && out.flipped[static_cast<std::size_t>(p)]) {
-        out.unflip_left[ju] = flip_twist_[static_cast<std::size_t>(p)];
-      } else {
-        out.unflip[ju] = glm::conjugate(flip_twist_[ju]);
-      }
-    }
-  }
-  ring_.push(now, entries_, n);
-  prev_time_s_ = frame.time_s;
-  have_time_ = true;
+  const bool sensor_was_low = sensor_low_[ju];  // the previous frame's
+  sensor_low_[ju] = false;
+  if (!evaluated_[ju]) return;
+  const glm::quat q = math::normalize_or_identity(frame.pose.local_rotations[ju]);
+  const bool sensor_low = sensor_cue(state, given);
+  out.continuity[ju] = continuity_cue(j, q, frame, t, sensor_was_low && !sensor_low, any_moving);
+  const float rom = range_of_motion_cue(j, q, t.now);
+  out.range_of_motion[ju] = rom;
+  hysteresis(rom, config_.range_enter_rad, config_.range_exit_rad, t.frame_dt, range_active_[ju], range_calm_s_[ju]);
+  sensor_low_[ju] = sensor_low;
+}
 
-  // --- pass 2: interference -------------------------------------------------------
+template <class Limits>
+void JointConfidence<Limits>::clear_labels(std::size_t ju, ConfidenceLabels& out) const noexcept {
+  out.continuity[ju] = 0.f;
+  out.range_of_motion[ju] = 0.f;
+  out.interference[ju] = 0.f;
+  out.label[ju] = Label::confident;
+  out.decided_by[ju] = Cue::none;
+  out.evaluated[ju] = evaluated_[ju];
+  out.noisy[ju] = false;
+  out.flipped[ju] = false;
+  out.abrupt[ju] = false;
+  out.unflip[ju] = math::identity();
+  out.unflip_left[ju] = math::identity();
+}
+
+template <class Limits>
+void JointConfidence<Limits>::forget(std::size_t ju) noexcept {
+  have_prev_[ju] = false;
+  have_prev_position_[ju] = false;
+  latch_step_rad_[ju] = 0.f;
+  flip_rad_[ju] = 0.f;
+  frozen_active_[ju] = false;
+  oscillating_[ju] = false;
+  abrupt_[ju] = false;
+  continuity_run_s_[ju] = 0.f;
+  still_s_[ju] = 0.f;
+  sensor_low_[ju] = false;
+  calm_s_[ju] = 0.f;
+  range_active_[ju] = false;
+  interference_active_[ju] = false;
+}
+
+template <class Limits>
+float JointConfidence<Limits>::continuity_cue(int j, const glm::quat& q, const Frame& frame, const FrameTime& t, bool sensor_back,
+                                              bool& any_moving) noexcept {
+  const ConfidenceConfig& c = config_;
+  const auto ju = static_cast<std::size_t>(j);
+  float cont = continuity(j, q, t.now, t.dt, t.judge_time, t.base, sensor_back, entries_[ju], any_moving);
+  if (c.position_speed_max_m_s > 0.f && frame.has_positions && have_prev_[ju] && t.judge_time && have_prev_position_[ju]) {
+    const float v = glm::length(frame.position_m[ju] - prev_position_[ju]) / static_cast<float>(t.dt);
+    cont = std::max(cont, v / c.position_speed_max_m_s);
+  }
+  if (frame.has_positions) {
+    prev_position_[ju] = frame.position_m[ju];
+    have_prev_position_[ju] = true;
+  }
+  prev_rotation_[ju] = q;
+  have_prev_[ju] = true;
+  return cont;
+}
+
+template <class Limits>
+float JointConfidence<Limits>::range_of_motion_cue(int j, const glm::quat& q, double now) noexcept {
+  const ConfidenceConfig& c = config_;
+  const auto ju = static_cast<std::size_t>(j);
+  const bool judged = c.range_of_motion_enabled && c.range_of_motion_joints[ju];
+  float rom = !judged ? 0.f
+              : c.range_of_motion_hinge_bend_only
+                  ? (c.range_of_motion_hyperextension_only[ju] ? detail_confidence::hinge_hyperextension(limits_, j, q)
+                                                           : detail_confidence::hinge_bend_violation(limits_, j, q))
+                  : limits_.violation_rad(j, q);
+  if (judged && c.range_of_motion_convention_gated[ju] && convention_gate(ju, rom, now)) rom = 0.f;
+  return rom;
+}
+
+template <class Limits>
+bool JointConfidence<Limits>::convention_gate(std::size_t ju, float rom, double now) noexcept {
+  // true: not judged (still waiting, or the joint was found to follow another convention)
+  const ConfidenceConfig& c = config_;
+  if (convention_frames_[ju]++ == 0) convention_since_s_[ju] = now;
+  if (rom > c.range_enter_rad) ++convention_out_[ju];
+  const bool waited = now - convention_since_s_[ju] >= static_cast<double>(c.range_convention_wait_s) - 1e-9;
+  if (waited && static_cast<float>(convention_out_[ju]) >= c.range_convention_share * static_cast<float>(convention_frames_[ju]))
+    convention_found_[ju] = true;
+  return !waited || convention_found_[ju];
+}
+
+template <class Limits>
+void JointConfidence<Limits>::decide_joint(int j, const FrameTime& t, bool any_moving, ConfidenceLabels& out) noexcept {
+  const auto ju = static_cast<std::size_t>(j);
+  float& cont = out.continuity[ju];
+  frozen_cue(ju, t.frame_dt, any_moving, cont);
+  if (!config_.continuity_enabled) cont = 0.f;
+  const bool cont_fire = continuity_hold(ju, cont, t);
+  if (sensor_low_[ju]) {
+    out.label[ju] = Label::low;
+    out.decided_by[ju] = Cue::sensor;
+  } else if (cont_fire) {
+    out.label[ju] = Label::low;
+    out.decided_by[ju] = Cue::continuity;
+    out.noisy[ju] = oscillating_[ju];
+    out.abrupt[ju] = abrupt_[ju];
+  } else if (range_active_[ju]) {
+    out.label[ju] = Label::low;
+    out.decided_by[ju] = Cue::range_of_motion;
+  }
+  if (cont_fire && latch_step_rad_[ju] > 0.f && flip_rad_[ju] > 0.f && roll_flip_[ju]) flip_repair(j, out);
+}
+
+template <class Limits>
+void JointConfidence<Limits>::frozen_cue(std::size_t ju, double frame_dt, bool any_moving, float& cont) noexcept {
+  // the repeats span their steps plus this frame's own
+  const ConfidenceConfig& c = config_;
+  frozen_active_[ju] = c.frozen_s > 0.f && any_moving && ever_moved_[ju] && still_s_[ju] > 0.f &&
+                       still_s_[ju] + static_cast<float>(frame_dt) >= c.frozen_s - kTimeSlack;
+  if (frozen_active_[ju]) {
+    cont = std::max(cont, 1.f);
+    oscillating_[ju] = false;
+  }
+}
+
+template <class Limits>
+bool JointConfidence<Limits>::continuity_hold(std::size_t ju, float cont, const FrameTime& t) noexcept {
+  const ConfidenceConfig& c = config_;
+  if (cont >= 1.f) continuity_until_s_[ju] = t.now + static_cast<double>(c.continuity_hold_s);
+  // RE-ACQUISITION: the hold ends once the joint's own motion has been consistent for
+  // release_s: it guards the frames right after a jump, not a joint that moves plausibly
+  // again. Consistent: a score below half the threshold, and for a shaking joint (whose
+  // random steps score low on some frames) a speed no reversal counts at.
+  const float vmin = c.jitter_speed_min_rad_s * continuity_scale(ju);
+  const bool consistent = cont < 0.5f && (!oscillating_[ju] || speed_[ju] <= vmin);
+  calm_s_[ju] = consistent ? calm_s_[ju] + static_cast<float>(t.frame_dt) : 0.f;
+  if (calm_s_[ju] >= c.release_s - kTimeSlack) continuity_until_s_[ju] = -1e300;
+  // a resumption ends the hold, but a low label lasts at least release_s (no flicker, as
+  // for the other cues' hysteresis)
+  float& run = continuity_run_s_[ju];
+  if (resumed_[ju] && run >= c.release_s - kTimeSlack) continuity_until_s_[ju] = -1e300;
+  resumed_[ju] = false;
+  const bool cont_fire = cont >= 1.f || t.now < continuity_until_s_[ju] - 1e-9 || (run > 0.f && run < c.release_s - kTimeSlack);
+  // the first flagged frame counts with at least a nominal step, so a run always ends
+  run = cont_fire ? run + std::max(static_cast<float>(t.frame_dt), run > 0.f ? 0.f : kTimeSlack) : 0.f;
+  if (!cont_fire || latch_step_rad_[ju] > 0.f) oscillating_[ju] = false;  // a flip leaves the motion: not noise around it
+  // abrupt: low only because the speed / acceleration tests fired (no flip, freeze or
+  // shaking), a move faster than expected whose measurement may well be right
+  if (cont >= 1.f) abrupt_[ju] = sudden_[ju] && !oscillating_[ju] && latch_step_rad_[ju] <= 0.f && !frozen_active_[ju];
+  if (!cont_fire) abrupt_[ju] = false;
+  return cont_fire;
+}
+
+template <class Limits>
+void JointConfidence<Limits>::flip_repair(int j, ConfidenceLabels& out) const noexcept {
+  // its own roll turned back (right), or its parent's flip undone (left: the true local
+  // rotation is the parent's flip times the measured one)
+  const auto ju = static_cast<std::size_t>(j);
+  out.flipped[ju] = true;
+  const int p = skeleton_.parent(j);
+  if (follows_parent_[ju] && p >= 0 && out.flipped[static_cast<std::size_t>(p)]) {
+    out.unflip_left[ju] = flip_twist_[static_cast<std::size_t>(p)];
+  } else {
+    out.unflip[ju] = glm::conjugate(flip_twist_[ju]);
+  }
+}
+
+template <class Limits>
+void JointConfidence<Limits>::interference_cue(const Frame& frame, double frame_dt, ConfidenceLabels& out) noexcept {
+  const ConfidenceConfig& c = config_;
   blamed_.fill(0.f);
   if (c.interference_enabled && body_.capsule_count() > 0) {
     forward_kinematics(skeleton_, frame.pose, global_);
     const int count = body_.contacts(global_, contacts_.data(), kMaxContacts);
-    const auto evidence = [&](int joint) {
-      const auto u = static_cast<std::size_t>(joint);
-      return out.continuity[u] >= 0.5f || out.range_of_motion[u] >= 0.5f * c.range_enter_rad || out.label[u] != Label::confident;
-    };
-    const auto blame = [&](int joint, float depth) {
-      int k = joint;
-      for (int step = 0; k >= 0 && step <= c.interference_blame_ancestors; ++step) {
-        // the trunk is never blamed, and the blame climbs only through joints that orient
-        // a limb bone (not a pelvis or clavicle offset such as CMU's lButtock / lCollar)
-        if (skeleton_.mirror(k) == k || (step > 0 && !orients_limb_[static_cast<std::size_t>(k)])) break;
-        float& v = blamed_[static_cast<std::size_t>(k)];
-        v = std::max(v, depth);
-        k = skeleton_.parent(k);
-      }
-    };
-    if (c.legs_crossed_rad > 0.f && body_.thigh_capsule(true) >= 0 && body_.thigh_capsule(false) >= 0) {
-      const int tl = body_.capsule(body_.thigh_capsule(true)).owner, tr = body_.capsule(body_.thigh_capsule(false)).owner;
-      if (!unknown_[static_cast<std::size_t>(tl)] && !unknown_[static_cast<std::size_t>(tr)]) {
-        const float crossed = body_.legs_crossed_rad(global_);
-        if (crossed > 0.f) {
-          const float score = c.interference_enter_m * crossed / c.legs_crossed_rad;
-          blame(tl, score);
-          blame(tr, score);
-        }
-      }
-    }
-    for (int i = 0; i < count; ++i) {
-      const Contact& ct = contacts_[static_cast<std::size_t>(i)];
-      const Capsule& a = body_.capsule(ct.a);
-      const Capsule& b = body_.capsule(ct.b);
-      if (unknown_[static_cast<std::size_t>(a.owner)] || unknown_[static_cast<std::size_t>(b.owner)]) continue;
-      const bool ta = body_.is_trunk(ct.a), tb = body_.is_trunk(ct.b);
-      if (ta && tb) continue;
-      if (ta || tb) {
-        blame(ta ? b.owner : a.owner, ct.depth_m);
-        continue;
-      }
-      const bool ea = evidence(a.owner), eb = evidence(b.owner);
-      if (ea && !eb) blame(a.owner, ct.depth_m);
-      else if (eb && !ea) blame(b.owner, ct.depth_m);
-      else {
-        blame(a.owner, ct.depth_m);
-        blame(b.owner, ct.depth_m);
-      }
-    }
+    blame_crossed_legs();
+    blame_contacts(count, out);
   }
-  for (int j = 0; j < n; ++j) {
+  for (int j = 0; j < skeleton_.joint_count(); ++j) {
     const auto ju = static_cast<std::size_t>(j);
     if (out.label[ju] == Label::missing || !evaluated_[ju]) continue;
     const float depth = blamed_[ju];
@@ -981,23 +1115,87 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
       out.decided_by[ju] = Cue::interference;
     }
   }
+}
 
-  // --- pass 3: hierarchy (one forward loop: parents come first) ----------------------
-  if (c.propagate_to_children) {
-    for (int j = 1; j < n; ++j) {
-      const auto ju = static_cast<std::size_t>(j);
-      const int p = skeleton_.parent(j);
-      if (p == 0 && !c.propagate_from_root) continue;
-      if (p != 0 && skeleton_.mirror(p) == p && !c.propagate_from_trunk) continue;
-      if (out.label[static_cast<std::size_t>(p)] != Label::confident && out.label[ju] == Label::confident) {
-        out.label[ju] = Label::low;
-        out.decided_by[ju] = Cue::hierarchy;
-      }
+template <class Limits>
+void JointConfidence<Limits>::blame(int joint, float depth) noexcept {
+  int k = joint;
+  for (int step = 0; k >= 0 && step <= config_.interference_blame_ancestors; ++step) {
+    // the trunk is never blamed, and the blame climbs only through joints that orient
+    // a limb bone (not a pelvis or clavicle offset such as CMU's lButtock / lCollar)
+    if (skeleton_.mirror(k) == k || (step > 0 && !orients_limb_[static_cast<std::size_t>(k)])) break;
+    float& v = blamed_[static_cast<std::size_t>(k)];
+    v = std::max(v, depth);
+    k = skeleton_.parent(k);
+  }
+}
+
+template <class Limits>
+void JointConfidence<Limits>::blame_crossed_legs() noexcept {
+  const ConfidenceConfig& c = config_;
+  if (!(c.legs_crossed_rad > 0.f && body_.thigh_capsule(true) >= 0 && body_.thigh_capsule(false) >= 0)) return;
+  const int tl = body_.capsule(body_.thigh_capsule(true)).owner, tr = body_.capsule(body_.thigh_capsule(false)).owner;
+  if (unknown_[static_cast<std::size_t>(tl)] || unknown_[static_cast<std::size_t>(tr)]) return;
+  const float crossed = body_.legs_crossed_rad(global_);
+  if (crossed > 0.f) {
+    const float score = c.interference_enter_m * crossed / c.legs_crossed_rad;
+    blame(tl, score);
+    blame(tr, score);
+  }
+}
+
+template <class Limits>
+void JointConfidence<Limits>::blame_contacts(int count, const ConfidenceLabels& out) noexcept {
+  // a limb inside the trunk is blamed; of two limbs, the one another cue already doubts
+  // (both when neither or both are)
+  const ConfidenceConfig& c = config_;
+  const auto evidence = [&](int joint) {
+    const auto u = static_cast<std::size_t>(joint);
+    return out.continuity[u] >= 0.5f || out.range_of_motion[u] >= 0.5f * c.range_enter_rad || out.label[u] != Label::confident;
+  };
+  for (int i = 0; i < count; ++i) {
+    const Contact& ct = contacts_[static_cast<std::size_t>(i)];
+    const Capsule& a = body_.capsule(ct.a);
+    const Capsule& b = body_.capsule(ct.b);
+    if (unknown_[static_cast<std::size_t>(a.owner)] || unknown_[static_cast<std::size_t>(b.owner)]) continue;
+    const bool ta = body_.is_trunk(ct.a), tb = body_.is_trunk(ct.b);
+    if (ta && tb) continue;
+    if (ta || tb) {
+      blame(ta ? b.owner : a.owner, ct.depth_m);
+      continue;
+    }
+    const bool ea = evidence(a.owner), eb = evidence(b.owner);
+    if (ea && !eb) blame(a.owner, ct.depth_m);
+    else if (eb && !ea) blame(b.owner, ct.depth_m);
+    else {
+      blame(a.owner, ct.depth_m);
+      blame(b.owner, ct.depth_m);
     }
   }
+}
+
+template <class Limits>
+void JointConfidence<Limits>::hierarchy_cue(ConfidenceLabels& out) const noexcept {
+  // one forward loop: parents come first
+  const ConfidenceConfig& c = config_;
+  if (!c.propagate_to_children) return;
+  for (int j = 1; j < skeleton_.joint_count(); ++j) {
+    const auto ju = static_cast<std::size_t>(j);
+    const int p = skeleton_.parent(j);
+    if (p == 0 && !c.propagate_from_root) continue;
+    if (p != 0 && skeleton_.mirror(p) == p && !c.propagate_from_trunk) continue;
+    if (out.label[static_cast<std::size_t>(p)] != Label::confident && out.label[ju] == Label::confident) {
+      out.label[ju] = Label::low;
+      out.decided_by[ju] = Cue::hierarchy;
+    }
+  }
+}
+
+template <class Limits>
+void JointConfidence<Limits>::remember_trusted(const ConfidenceLabels& out) noexcept {
   // trusted: confident, and judged (its chain did not restart here: not the frame after a
   // gap, a clock glitch or missing data, which no cue could check)
-  for (int j = 0; j < n; ++j) {
+  for (int j = 0; j < skeleton_.joint_count(); ++j) {
     const auto ju = static_cast<std::size_t>(j);
     was_confident_[ju] = out.label[ju] == Label::confident && chain_seq_[ju] < ring_.next_seq - 1;
   }
