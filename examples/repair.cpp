@@ -20,6 +20,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -77,11 +78,67 @@ double parse_number(const std::string& option, const std::string& value) {
   return v;
 }
 
-/// A whole number in lo..hi; else "OPTION: expected EXPECTED".
-long long parse_integer(const std::string& option, const std::string& value, double lo, double hi, const std::string& expected) {
+/// A whole number that fits in T; its range is PipelineConfig::validate()'s to check.
+template <class T>
+T parse_integer(const std::string& option, const std::string& value) {
   const double n = parse_number(option, value);
-  if (n < lo || n > hi || n != std::floor(n)) throw UsageError{option + ": expected " + expected};
-  return static_cast<long long>(n);
+  if (n != std::floor(n)) throw UsageError{option + ": expected an integer, got '" + value + "'"};
+  // the largest doubles that convert exactly and safely; validate() gives the real range
+  const double limit = sizeof(T) >= 8 ? 9.0e18 : static_cast<double>(std::numeric_limits<T>::max());
+  if (std::fabs(n) > limit) throw UsageError{option + ": " + value + " is out of range"};
+  return static_cast<T>(n);
+}
+
+/// The PipelineConfig the options ask for (every field the command line does not name
+/// keeps its default).
+PipelineConfig config_of(const Options& o) {
+  PipelineConfig config;
+  config.top_k = o.top_k;
+  config.weights.alpha = o.alpha;
+  config.weights.beta = o.beta;
+  config.integrator.crossfade_s = o.crossfade_s;
+  config.integrator.fade_in_s = o.fade_in_s;
+  config.noisy_smoothing_s = o.noisy_smoothing_s;
+  config.undo_leg_swap = o.undo_leg_swap;
+  config.knee_bend_test = o.knee_bend_test;
+  config.elbow_bend_test = o.elbow_bend_test;
+  config.search_top_k = o.search_top_k;
+  config.match_separation_samples = o.match_separation_samples;
+  config.history_frames = o.history_frames;
+  config.history_top_k = o.history_top_k;
+  config.history_separation_frames = o.history_separation_frames;
+  config.noisy_history_weight = o.noisy_history_weight;
+  config.search_work_limit = o.search_work_limit;
+  return config;
+}
+
+/// PipelineConfig::validate() on the options' config, as a usage error naming the option:
+/// "--top-k: PipelineConfig::top_k = 0: expected an integer in 1..8 (kMaxTopK)".
+void check_config(const Options& o) {
+  const std::string problem = config_of(o).validate();
+  if (problem.empty()) return;
+  static const struct {
+    const char* field;
+    const char* option;
+  } kOptionOf[] = {
+      {"top_k", "--top-k"},
+      {"search_top_k", "--search-top-k"},
+      {"match_separation_samples", "--match-separation"},
+      {"weights.alpha", "--alpha"},
+      {"weights.beta", "--beta"},
+      {"integrator.crossfade_s", "--crossfade"},
+      {"integrator.fade_in_s", "--fade-in"},
+      {"noisy_smoothing_s", "--noisy-smoothing"},
+      {"search_work_limit", "--search-work-limit"},
+      {"history_frames", "--history-frames"},
+      {"history_top_k", "--history-top-k"},
+      {"history_separation_frames", "--history-separation"},
+      {"noisy_history_weight", "--noisy-history-weight"},
+  };
+  for (const auto& entry : kOptionOf)
+    if (problem.rfind(std::string("PipelineConfig::") + entry.field + " = ", 0) == 0)
+      throw UsageError{std::string(entry.option) + ": " + problem};
+  throw UsageError{problem};  // a field no option sets: a default out of range, never expected
 }
 
 Options parse_options(int argc, char** argv) {
@@ -91,10 +148,6 @@ Options parse_options(int argc, char** argv) {
     auto value = [&]() -> std::string {
       if (i + 1 >= argc) throw UsageError{a + ": missing value"};
       return argv[++i];
-    };
-    // --top-k, --search-top-k, --history-top-k: a count of blended or returned matches
-    auto top_k_value = [&]() {
-      return static_cast<int>(parse_integer(a, value(), 1, kMaxTopK, "an integer in 1.." + std::to_string(kMaxTopK)));
     };
     if (a == "--help" || a == "-h") throw UsageError{"help"};
     if (a == "--version") throw UsageError{"version"};
@@ -111,26 +164,19 @@ Options parse_options(int argc, char** argv) {
       if (o.input_format != "bvh" && o.input_format != "kinect2-csv")
         throw UsageError{"--input-format: expected 'bvh' or 'kinect2-csv', got '" + o.input_format + "'"};
     }
-    else if (a == "--top-k") o.top_k = top_k_value();
-    else if (a == "--search-top-k") o.search_top_k = top_k_value();
-    else if (a == "--match-separation")
-      o.match_separation_samples = static_cast<int>(parse_integer(a, value(), 0, 1e4, "an integer in 0..10000 (database samples)"));
+    else if (a == "--top-k") o.top_k = parse_integer<int>(a, value());
+    else if (a == "--search-top-k") o.search_top_k = parse_integer<int>(a, value());
+    else if (a == "--match-separation") o.match_separation_samples = parse_integer<int>(a, value());
     else if (a == "--alpha") o.alpha = static_cast<float>(parse_number(a, value()));
     else if (a == "--beta") o.beta = static_cast<float>(parse_number(a, value()));
     else if (a == "--crossfade") o.crossfade_s = static_cast<float>(parse_number(a, value()));
     else if (a == "--fade-in") o.fade_in_s = static_cast<float>(parse_number(a, value()));
     else if (a == "--noisy-smoothing") o.noisy_smoothing_s = static_cast<float>(parse_number(a, value()));
-    else if (a == "--search-work-limit") o.search_work_limit = parse_integer(a, value(), 0, 1e15, "an integer >= 0 (0 = exact search)");
-    else if (a == "--history-frames")
-      o.history_frames = static_cast<int>(parse_integer(a, value(), 0, 1e7, "an integer in 0..10000000 (0 = the database alone)"));
-    else if (a == "--history-top-k") o.history_top_k = top_k_value();
-    else if (a == "--history-separation")
-      o.history_separation_frames = static_cast<int>(parse_integer(a, value(), 0, 1e7, "an integer in 0..10000000 (frames)"));
-    else if (a == "--noisy-history-weight") {
-      const double v = parse_number(a, value());
-      if (v < 0 || v > 1) throw UsageError{"--noisy-history-weight: expected a number in 0..1"};
-      o.noisy_history_weight = static_cast<float>(v);
-    }
+    else if (a == "--search-work-limit") o.search_work_limit = parse_integer<long long>(a, value());
+    else if (a == "--history-frames") o.history_frames = parse_integer<int>(a, value());
+    else if (a == "--history-top-k") o.history_top_k = parse_integer<int>(a, value());
+    else if (a == "--history-separation") o.history_separation_frames = parse_integer<int>(a, value());
+    else if (a == "--noisy-history-weight") o.noisy_history_weight = static_cast<float>(parse_number(a, value()));
     else if (a == "--no-mirror") o.mirror = false;
     else if (a == "--no-undo-leg-swap") o.undo_leg_swap = false;
     else if (a == "--floor") o.floor = true;
@@ -143,10 +189,7 @@ Options parse_options(int argc, char** argv) {
   if (o.databases.empty()) throw UsageError{"--database is required"};
   if (o.input.empty()) throw UsageError{"--input is required"};
   if (o.output.empty()) throw UsageError{"--output is required"};
-  if (o.alpha < 0 || o.beta < 0) throw UsageError{"--alpha and --beta must be >= 0"};
-  if (o.crossfade_s < 0) throw UsageError{"--crossfade must be >= 0"};
-  if (o.fade_in_s < 0) throw UsageError{"--fade-in must be >= 0"};
-  if (o.noisy_smoothing_s < 0) throw UsageError{"--noisy-smoothing must be >= 0 (0 = noisy joints from the database too)"};
+  check_config(o);  // the ranges are the library's (PipelineConfig::validate)
   return o;
 }
 
@@ -374,23 +417,7 @@ int run(const Options& o) {
   const PoseDatabase database = PoseDatabase::build(skeleton, motions, db_options);
   LimitTable limits = o.limits.empty() ? posegraft_examples::limits_for(skeleton, motions) : LimitTable::load(o.limits, skeleton);
 
-  PipelineConfig config;
-  config.top_k = o.top_k;
-  config.weights.alpha = o.alpha;
-  config.weights.beta = o.beta;
-  config.integrator.crossfade_s = o.crossfade_s;
-  config.integrator.fade_in_s = o.fade_in_s;
-  config.noisy_smoothing_s = o.noisy_smoothing_s;
-  config.undo_leg_swap = o.undo_leg_swap;
-  config.knee_bend_test = o.knee_bend_test;
-  config.elbow_bend_test = o.elbow_bend_test;
-  config.search_top_k = o.search_top_k;
-  config.match_separation_samples = o.match_separation_samples;
-  config.history_frames = o.history_frames;
-  config.history_top_k = o.history_top_k;
-  config.history_separation_frames = o.history_separation_frames;
-  config.noisy_history_weight = o.noisy_history_weight;
-  config.search_work_limit = o.search_work_limit;
+  const PipelineConfig config = config_of(o);
   Pipeline<> pipeline(database, std::move(limits), config);
 
   // --- the per-frame loop ------------------------------------------------------------

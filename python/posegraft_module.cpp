@@ -962,7 +962,7 @@ PYBIND11_MODULE(posegraft, m) {
            "limits: the database's (learned from its folders, or the layout's table) unless given.")
       .def_property_readonly("skeleton", [](const Model& x) { return x.model.skeleton(); })
       .def_property_readonly("config", [](const Model& x) { return x.model.config(); },
-                             "The config every pipeline runs (bend tests applied, ranges clamped; a copy).")
+                             "The config every pipeline runs, as given (checked, never clamped; a copy).")
       .def_property_readonly("database", [](const Model& x) { return std::const_pointer_cast<Database>(x.database); })
       .def_property_readonly("limits", [](const Model& x) { return x.model.limits(); });
 

@@ -233,8 +233,12 @@ TEST_CASE("Knees and elbows bent backwards are low by their hinge bend, the elbo
   knees_only.elbow_bend_test = false;
   const HeldOut h = make_held_out("13_30");
   const Pipeline<> p(h.database, h.limits);
-  // What runs: the cue on, bend only, for exactly the knees and the elbows, the elbows gated.
-  const ConfidenceConfig& c = p.config().confidence;
+  // The config is kept as given: the cue stays off there ...
+  CHECK_FALSE(p.config().confidence.range_of_motion_enabled);
+  CHECK(p.config().confidence.range_of_motion_joints == PipelineConfig().confidence.range_of_motion_joints);
+  // ... and what runs is stage 1's own: the cue on, bend only, for exactly the knees and
+  // the elbows, the elbows gated.
+  const ConfidenceConfig& c = p.confidence().config();
   CHECK(c.range_of_motion_enabled);
   CHECK(c.range_of_motion_hinge_bend_only);
   const Skeleton& s = h.database.skeleton();
@@ -246,8 +250,8 @@ TEST_CASE("Knees and elbows bent backwards are low by their hinge bend, the elbo
     CHECK(c.range_of_motion_convention_gated[static_cast<std::size_t>(j)] == is_elbow(j));
     CHECK(c.range_of_motion_hyperextension_only[static_cast<std::size_t>(j)] == is_elbow(j));
   }
-  CHECK_FALSE(Pipeline<>(h.database, h.limits, off).config().confidence.range_of_motion_enabled);
-  const ConfidenceConfig k = Pipeline<>(h.database, h.limits, knees_only).config().confidence;
+  CHECK_FALSE(Pipeline<>(h.database, h.limits, off).confidence().config().range_of_motion_enabled);
+  const ConfidenceConfig k = Pipeline<>(h.database, h.limits, knees_only).confidence().config();
   for (int j = 0; j < s.joint_count(); ++j) CHECK(k.range_of_motion_joints[static_cast<std::size_t>(j)] == is_knee(j));
 
   long long knee_low = 0, elbow_low = 0, other_low = 0;

@@ -81,10 +81,11 @@ TEST_CASE("A model holds one search index that its pipelines share", "[pipeline_
   CHECK(&a.solver().search() == model.search().get());
   CHECK(&b.solver().search() == model.search().get());
   CHECK(&a.database() == &h.database);
-  // The model's config is what the pipelines run: the bend tests applied, as before.
+  // The model's config is what the pipelines run, and stage 1 runs the bend tests
+  // applied to it, as a pipeline with a model of its own does.
   const Pipeline<> own(h.database, h.limits);
-  CHECK(a.config().confidence.range_of_motion_enabled == own.config().confidence.range_of_motion_enabled);
-  CHECK(a.config().confidence.range_of_motion_joints == own.config().confidence.range_of_motion_joints);
+  CHECK(a.confidence().config().range_of_motion_enabled == own.confidence().config().range_of_motion_enabled);
+  CHECK(a.confidence().config().range_of_motion_joints == own.confidence().config().range_of_motion_joints);
   CHECK(&a.config() == &model.config());
 
   // The model's state lives as long as a pipeline does: the model object may go first.

@@ -55,6 +55,8 @@ template <class Limits, class Body>
 class Integrator;
 struct DefaultComponents;
 struct PipelineConfig;
+enum class RangeOfMotionTest : std::uint8_t;
+struct Settings;
 struct PipelineOutput;
 template <class Components>
 class PipelineModel;

@@ -75,8 +75,11 @@
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <string>
 
 namespace posegraft {
+
+struct Settings;  // settings.hpp: the user's surface over PipelineConfig
 
 /// The stage types a Pipeline is made of; derive and override to replace one (the
 /// members each needs: docs/api.md, "Replacing a stage").
@@ -125,7 +128,7 @@ struct PipelineConfig {
   /// Blend weight of match i: exp(-(cost_i - cost_0) / (blend_softness * cost_0 + 1e-3)).
   /// Small values follow q-hat alone; large values average the k matches evenly.
   float blend_softness = 0.5f;
-  /// Matches Eq. 1 returns (top_k..kMaxTopK; clamped), of which the top_k blended ones
+  /// Matches Eq. 1 returns (top_k..kMaxTopK), of which the top_k blended ones
   /// are taken apart in time: in ascending cost, a match is kept unless it lies fewer than
   /// match_separation_samples successor steps (PoseDatabase::successor) from a match kept
   /// before it, i.e. is a neighbouring frame of the same clip. matches[0], q-hat, is always
@@ -183,6 +186,12 @@ struct PipelineConfig {
   int history_separation_frames = 10;
 
   PipelineConfig() noexcept { confidence.range_of_motion_enabled = false; }
+
+  /// Empty when every field is in its range; else one line naming the first field out of
+  /// range, its value and the range ("PipelineConfig::top_k = 0: expected an integer in
+  /// 1..8"). The PipelineModel constructor throws posegraft::Error with it (setup; never
+  /// clamps). Defined in settings.hpp.
+  std::string validate() const;
 };
 
 struct PipelineOutput {
@@ -216,9 +225,9 @@ struct PipelineOutput {
 };
 
 /// What every tracked person shares: the database (borrowed), the limits and body model
-/// (held by the stage-1 object each pipeline starts from), the configuration with its
-/// setup-derived parts applied (knee_bend_test, elbow_bend_test, ranges clamped) and one
-/// search index. Immutable; copies share one state. See the thread-safety note above.
+/// (held by the stage-1 object each pipeline starts from), the configuration as given
+/// (validated), the stage-1 configuration derived from it (knee_bend_test,
+/// elbow_bend_test: confidence().config()) and one search index. Immutable; copies share one state. See the thread-safety note above.
 template <class Components = DefaultComponents>
 class PipelineModel {
  public:
@@ -228,17 +237,24 @@ class PipelineModel {
   using Solver = typename Components::Solver;
   using Search = typename Solver::SearchType;
 
-  /// Setup: checks the limits against the database's skeleton, applies the config's
-  /// setup-derived parts and builds the search index once. `database` must outlive the
-  /// model and every pipeline built from it. Throws posegraft::Error when the limits do
-  /// not fit the skeleton.
+  /// Setup: checks the config (PipelineConfig::validate) and the limits against the
+  /// database's skeleton, derives stage 1's configuration and builds the search index
+  /// once. `database` must outlive the model and every pipeline built from it. Throws
+  /// posegraft::Error when a config field is out of range (the message names it) or the
+  /// limits do not fit the skeleton.
   PipelineModel(const Database& database, Limits limits, PipelineConfig config = {});
+  /// Setup: the same from the user's settings (settings.hpp): throws posegraft::Error
+  /// with Settings::validate()'s message on a bad value, else runs settings.to_config().
+  PipelineModel(const Database& database, Limits limits, const Settings& settings);
 
   const Database& database() const noexcept { return *state_->database; }
   const Skeleton& skeleton() const noexcept { return state_->database->skeleton(); }
-  /// The configuration every pipeline of this model runs (bend tests applied, clamped).
+  /// The configuration every pipeline of this model runs, exactly as given (nothing in it
+  /// is rewritten; what knee_bend_test / elbow_bend_test make of its ConfidenceConfig is
+  /// confidence().config()).
   const PipelineConfig& config() const noexcept { return state_->config; }
-  /// Stage 1 as set up and never run: each pipeline starts from a copy of it.
+  /// Stage 1 as set up and never run: each pipeline starts from a copy of it. Its
+  /// config() is config().confidence with the bend tests applied (with_knee_bend_test).
   const Confidence& confidence() const noexcept { return state_->confidence; }
   const Limits& limits() const noexcept { return state_->confidence.limits(); }
   const CapsuleBody& body() const noexcept { return state_->confidence.body(); }
@@ -252,10 +268,14 @@ class PipelineModel {
     Confidence confidence;
     std::shared_ptr<const Search> search;
   };
-  /// config with PipelineConfig::knee_bend_test and elbow_bend_test applied to its
-  /// ConfidenceConfig (setup).
-  static PipelineConfig with_knee_bend_test(const Skeleton& skeleton, PipelineConfig config);
-  static PipelineConfig clamped(PipelineConfig config) noexcept;
+  /// The ConfidenceConfig stage 1 runs: config.confidence, and while its range-of-motion
+  /// cue is off, the cue on for the hinges that knee_bend_test / elbow_bend_test name
+  /// (setup). The user's config is not changed.
+  static ConfidenceConfig with_knee_bend_test(const Skeleton& skeleton, const PipelineConfig& config);
+  /// config itself; throws posegraft::Error with validate()'s message when it is bad.
+  static const PipelineConfig& checked(const PipelineConfig& config);
+  /// settings.to_config(); throws posegraft::Error with Settings::validate()'s message.
+  static PipelineConfig checked(const Settings& settings);
 
   std::shared_ptr<const State> state_;
 };
@@ -277,6 +297,9 @@ class Pipeline {
   /// The pipeline's skeleton is the database's. `database` must outlive the pipeline.
   /// Throws posegraft::Error when the limits do not fit the skeleton.
   Pipeline(const Database& database, Limits limits, PipelineConfig config = {});
+  /// Setup: the same from the user's settings (settings.hpp; Settings::validate()'s
+  /// message as a posegraft::Error on a bad value).
+  Pipeline(const Database& database, Limits limits, const Settings& settings);
 
   Pipeline(Pipeline&&) = default;  // nothing points into the object: see candidate_ptr_
   Pipeline& operator=(Pipeline&&) = default;
@@ -406,24 +429,26 @@ class Pipeline {
 
 template <class Components>
 PipelineModel<Components>::PipelineModel(const Database& database, Limits limits, PipelineConfig config) {
-  const PipelineConfig applied = with_knee_bend_test(database.skeleton(), config);
-  Confidence confidence(database.skeleton(), std::move(limits), applied.confidence);
+  Confidence confidence(database.skeleton(), std::move(limits), with_knee_bend_test(database.skeleton(), checked(config)));
   auto search = std::make_shared<const Search>(database);
-  state_ = std::make_shared<const State>(State{&database, clamped(applied), std::move(confidence), std::move(search)});
+  state_ = std::make_shared<const State>(State{&database, std::move(config), std::move(confidence), std::move(search)});
 }
 
 template <class Components>
-PipelineConfig PipelineModel<Components>::clamped(PipelineConfig config) noexcept {
-  config.top_k = std::clamp(config.top_k, 1, kMaxTopK);
-  config.history_top_k = std::clamp(config.history_top_k, 1, kMaxTopK);
-  config.search_top_k = std::clamp(config.search_top_k, config.top_k, kMaxTopK);
+PipelineModel<Components>::PipelineModel(const Database& database, Limits limits, const Settings& settings)
+    : PipelineModel(database, std::move(limits), checked(settings)) {}
+
+template <class Components>
+const PipelineConfig& PipelineModel<Components>::checked(const PipelineConfig& config) {
+  const std::string problem = config.validate();
+  if (!problem.empty()) throw Error("", 0, problem);
   return config;
 }
 
 template <class Components>
-PipelineConfig PipelineModel<Components>::with_knee_bend_test(const Skeleton& skeleton, PipelineConfig config) {
-  ConfidenceConfig& c = config.confidence;
-  if ((!config.knee_bend_test && !config.elbow_bend_test) || c.range_of_motion_enabled) return config;
+ConfidenceConfig PipelineModel<Components>::with_knee_bend_test(const Skeleton& skeleton, const PipelineConfig& config) {
+  ConfidenceConfig c = config.confidence;
+  if ((!config.knee_bend_test && !config.elbow_bend_test) || c.range_of_motion_enabled) return c;
   c.range_of_motion_enabled = true;
   c.range_of_motion_hinge_bend_only = true;
   c.range_of_motion_joints.fill(false);
@@ -435,7 +460,7 @@ PipelineConfig PipelineModel<Components>::with_knee_bend_test(const Skeleton& sk
     c.range_of_motion_convention_gated[hu] = !limb.leg;
     c.range_of_motion_hyperextension_only[hu] = !limb.leg;
   }
-  return config;
+  return c;
 }
 
 template <class Components>
@@ -455,6 +480,10 @@ Pipeline<Components>::Pipeline(const Model& model)
 template <class Components>
 Pipeline<Components>::Pipeline(const Database& database, Limits limits, PipelineConfig config)
     : Pipeline(Model(database, std::move(limits), config)) {}
+
+template <class Components>
+Pipeline<Components>::Pipeline(const Database& database, Limits limits, const Settings& settings)
+    : Pipeline(Model(database, std::move(limits), settings)) {}
 
 template <class Components>
 void Pipeline<Components>::reset() noexcept {
@@ -817,3 +846,6 @@ void Pipeline<Components>::update_history() noexcept {
 }
 
 }  // namespace posegraft
+
+// Settings and the checks (PipelineConfig::validate) complete this header.
+#include "posegraft/settings.hpp"

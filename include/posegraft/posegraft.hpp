@@ -42,4 +42,5 @@
 // Stage 3: integration, and the whole pipeline
 #include "posegraft/integrator.hpp"
 #include "posegraft/pipeline.hpp"
+#include "posegraft/settings.hpp"
 #include "posegraft/offline.hpp"  // recordings: both sides of every fault
