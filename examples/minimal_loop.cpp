@@ -14,7 +14,7 @@ int main(int argc, char** argv) try {
     if (e.path().extension() == ".bvh")
       clips.push_back(pg::retarget(pg::io::read_bvh(e.path().string()).motion, layout, pg::cmu_joint_map(layout)));
   const pg::PoseDatabase database = pg::PoseDatabase::build(layout, clips);  // 30 Hz; frame 0 (T-pose) skipped
-  pg::Pipeline<> pipeline(database, pg::LimitTable::defaults_for(layout));  // one person; several: PipelineModel
+  pg::Pipeline<> pipeline(database, pg::LimitTable::defaults_for(layout), pg::Settings::defaults());  // or paper()
   const pg::adapters::SensorJointMap map(layout);
   const pg::adapters::PositionsToRotations to_rotations(layout);
   const auto sensor = pg::io::read_kinect2_csv(argc > 2 ? argv[2] : "examples/data/kinect/Ges01_wavehand.csv");

@@ -92,6 +92,9 @@ struct DefaultComponents {
   using Integrator = posegraft::Integrator<LimitTable, CapsuleBody>;
 };
 
+/// The expert layer: every threshold of every stage, for research and ablations. Most
+/// users edit Settings (settings.hpp) instead, which maps onto these fields. The
+/// constructors check it (validate()) and never clamp or rewrite it.
 struct PipelineConfig {
   /// Stage 1's thresholds. One default differs from a stand-alone JointConfidence:
   /// the range-of-motion cue is OFF (confidence.range_of_motion_enabled = false) except
@@ -109,7 +112,7 @@ struct PipelineConfig {
   /// (find_limbs). Knees are the one joint whose hinge reading holds on all the shared CMU
   /// clips; the elbows' does not (two clips whose upper arms are rolled by half a turn read
   /// bent backwards in every frame: docs/confidence.md, "Hinge bend only"). Measured in
-  /// docs/pipeline.md, "Knees bent backwards". The Pipeline's config() then shows the cue
+  /// docs/pipeline.md, "Knees bent backwards". The Pipeline's confidence().config() shows the cue
   /// on, bend only, for the knees alone.
   bool knee_bend_test = true;
   /// With knee_bend_test's conditions, judge the elbows (the arms' hinges) too, by the
