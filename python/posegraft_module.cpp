@@ -41,6 +41,7 @@
 #include <optional>
 #include <string>
 #include <utility>
+#include <variant>
 #include <vector>
 
 namespace py = pybind11;
@@ -381,13 +382,32 @@ struct Model {
   pg::PipelineModel<> model;
 };
 
+/// `config`: a PipelineConfig (the expert layer) or Settings; checked by the C++ constructor
+/// (posegraft.Error naming the field).
+using AnyConfig = std::optional<std::variant<pg::PipelineConfig, pg::Settings>>;
+
 std::shared_ptr<Model> make_model(std::shared_ptr<const Database> database, std::optional<pg::LimitTable> limits,
-                                  std::optional<pg::PipelineConfig> config) {
+                                  AnyConfig config) {
   if (!database) throw py::value_error("database: expected a posegraft.Database");
   pg::LimitTable l = limits ? std::move(*limits) : database->limits;
-  const pg::PipelineConfig c = config ? *config : pg::PipelineConfig{};
+  const pg::Settings* settings = config ? std::get_if<pg::Settings>(&*config) : nullptr;
+  if (settings) return std::make_shared<Model>(Model{database, pg::PipelineModel<>(database->database, std::move(l), *settings)});
+  const pg::PipelineConfig c = config ? std::get<pg::PipelineConfig>(*config) : pg::PipelineConfig{};
   pg::PipelineModel<> m(database->database, std::move(l), c);
   return std::make_shared<Model>(Model{std::move(database), std::move(m)});
+}
+
+/// A settings class built from keyword arguments: each sets the attribute of that name;
+/// an unknown one is a TypeError naming it.
+template <class T>
+T from_keywords(const py::object& cls, const char* name, const py::kwargs& kwargs) {
+  py::object self = py::cast(T{});
+  for (const auto& item : kwargs) {
+    const std::string key = py::str(item.first);
+    if (!py::hasattr(cls, key.c_str()) || key.rfind("__", 0) == 0) throw py::type_error(std::string(name) + ": no setting '" + key + "'");
+    self.attr(key.c_str()) = item.second;
+  }
+  return self.cast<T>();
 }
 
 /// Per-frame results of a whole clip, written by the C++ loop.
@@ -818,17 +838,9 @@ PYBIND11_MODULE(posegraft, m) {
                                         "The pipeline's settings (pipeline.hpp, PipelineConfig); keyword arguments set fields:\n"
                                         "PipelineConfig(search_work_limit=0, history_frames=0).");
   config.def(py::init<>());
-  config.def(py::init([config](const py::kwargs& kwargs) {
-    pg::PipelineConfig c;
-    py::object self = py::cast(c);
-    for (const auto& item : kwargs) {
-      const std::string key = py::str(item.first);
-      if (!py::hasattr(config, key.c_str()) || key.rfind("__", 0) == 0)
-        throw py::type_error("PipelineConfig: no setting '" + key + "'");
-      self.attr(key.c_str()) = item.second;
-    }
-    return self.cast<pg::PipelineConfig>();
-  }));
+  config.def(py::init([config](const py::kwargs& kwargs) { return from_keywords<pg::PipelineConfig>(config, "PipelineConfig", kwargs); }));
+  config.def("validate", &pg::PipelineConfig::validate,
+             "'' when every field is in range, else one line naming the field, its value and the range.");
   config.def("__repr__", [](const py::object& self) {
     std::string s = "posegraft.PipelineConfig(";
     const char* names[] = {"top_k", "search_top_k", "match_separation_samples", "search_work_limit", "history_frames",
@@ -873,6 +885,34 @@ PYBIND11_MODULE(posegraft, m) {
       "range_of_motion_cue", [](const pg::PipelineConfig& c) { return c.confidence.range_of_motion_enabled; },
       [](pg::PipelineConfig& c, bool v) { c.confidence.range_of_motion_enabled = v; },
       "The range-of-motion cue on every joint (off by default; the bend tests judge knees and elbows).");
+
+  bind_enum<pg::RangeOfMotionTest>(m, "RangeOfMotionTest", "RANGE_OF_MOTION_TEST_NAMES",
+                                   "Which joints the range-of-motion cue judges (Settings.range_of_motion).",
+                                   pg::RangeOfMotionTest::every_joint, [](pg::RangeOfMotionTest t) {
+                                     const char* names[] = {"off", "knees", "knees_and_elbows", "every_joint"};
+                                     return names[static_cast<int>(t)];
+                                   });
+  py::class_<pg::Settings> settings(m, "Settings",
+                                    "The settings a user turns (settings.hpp); keyword arguments set fields:\n"
+                                    "Settings(frame_rate_hz=60, history_s=0). Presets: Settings.defaults(), Settings.paper().");
+  settings.def(py::init<>());
+  settings.def(py::init([settings](const py::kwargs& kwargs) { return from_keywords<pg::Settings>(settings, "Settings", kwargs); }));
+  settings.def_static("defaults", &pg::Settings::defaults, "posegraft's defaults (PipelineConfig() at 30 fps).");
+  settings.def_static("paper", &pg::Settings::paper, "Tanaka et al.'s method without posegraft's extensions.");
+  settings.def("validate", &pg::Settings::validate,
+               "'' when every field is in range, else one line naming the field, its value and the range.");
+  settings.def("to_config", &pg::Settings::to_config, "The PipelineConfig these settings stand for.");
+#define POSEGRAFT_FIELD(name, doc) settings.def_readwrite(#name, &pg::Settings::name, doc)
+  POSEGRAFT_FIELD(frame_rate_hz, "The stream's frame rate, Hz (1..1000).");
+  POSEGRAFT_FIELD(search_budget, "Eq. 1 search work per frame (>= 0; 0 = exact).");
+  POSEGRAFT_FIELD(blended_matches, "Database matches blended into a replacement (1..8).");
+  POSEGRAFT_FIELD(history_s, "Seconds of the stream's own history searched (0..3600; 0 = off).");
+  POSEGRAFT_FIELD(fade_in_s, "Fade into a replacement, seconds (0..10).");
+  POSEGRAFT_FIELD(crossfade_s, "Cross-fade back to the measurement, seconds (0..10).");
+  POSEGRAFT_FIELD(noisy_smoothing_s, "Time constant of a noisy joint's low-passed measurement, seconds (0..10; 0 = off).");
+  POSEGRAFT_FIELD(range_of_motion, "Which joints the range-of-motion cue judges (RangeOfMotionTest).");
+  POSEGRAFT_FIELD(undo_leg_swap, "Exchange swapped legs back.");
+#undef POSEGRAFT_FIELD
 
   py::class_<Database, std::shared_ptr<Database>>(m, "Database",
                                                    "A pose database (PoseDatabase) and the limits that go with it.")
@@ -959,7 +999,8 @@ PYBIND11_MODULE(posegraft, m) {
                                              "What every tracked person shares: database, limits, body model, config and\n"
                                              "one search index. Immutable; make one Pipeline per person from it.")
       .def(py::init(&make_model), py::arg("database"), py::arg("limits") = py::none(), py::arg("config") = py::none(),
-           "limits: the database's (learned from its folders, or the layout's table) unless given.")
+           "limits: the database's (learned from its folders, or the layout's table) unless given.\n"
+           "config: a PipelineConfig or Settings; a value out of range is a posegraft.Error naming the field.")
       .def_property_readonly("skeleton", [](const Model& x) { return x.model.skeleton(); })
       .def_property_readonly("config", [](const Model& x) { return x.model.config(); },
                              "The config every pipeline runs, as given (checked, never clamped; a copy).")
@@ -1008,8 +1049,7 @@ PYBIND11_MODULE(posegraft, m) {
                              "reset() before another person or sequence.")
       .def(py::init([](std::shared_ptr<Model> model) { return std::make_unique<PipelineHandle>(std::move(model)); }),
            py::arg("model"))
-      .def(py::init([](std::shared_ptr<const Database> database, std::optional<pg::LimitTable> limits,
-                       std::optional<pg::PipelineConfig> config) {
+      .def(py::init([](std::shared_ptr<const Database> database, std::optional<pg::LimitTable> limits, AnyConfig config) {
              return std::make_unique<PipelineHandle>(make_model(std::move(database), std::move(limits), std::move(config)));
            }),
            py::arg("database"), py::arg("limits") = py::none(), py::arg("config") = py::none(),

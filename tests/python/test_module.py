@@ -295,6 +295,25 @@ class KinectRecording(unittest.TestCase):
         self.assertFalse(r.from_history.any())
         self.assertTrue(self.result.from_history.any() or self.result.search_complete.all())
 
+    def test_settings(self):
+        self.assertEqual(pg.Settings.defaults().validate(), "")
+        self.assertEqual(pg.Settings.paper().validate(), "")
+        self.assertEqual(pg.PipelineConfig().validate(), "")
+        paper = pg.Settings.paper()
+        self.assertEqual(paper.range_of_motion, pg.RangeOfMotionTest.every_joint)
+        self.assertEqual(paper.to_config().history_frames, 0)
+        self.assertEqual(pg.Settings(frame_rate_hz=60).to_config().history_frames, 1800)
+        model = pg.PipelineModel(self.db, config=paper)
+        self.assertEqual(model.config.top_k, 1)
+        self.assertTrue(model.config.range_of_motion_cue)
+        self.assertIn("Settings::blended_matches = 0", pg.Settings(blended_matches=0).validate())
+        with self.assertRaisesRegex(pg.Error, r"Settings::history_s = -1: expected a number in 0..3600"):
+            pg.PipelineModel(self.db, config=pg.Settings(history_s=-1))
+        with self.assertRaisesRegex(pg.Error, r"PipelineConfig::top_k = 12: expected an integer in 1..8"):
+            pg.PipelineModel(self.db, config=pg.PipelineConfig(top_k=12))  # was clamped to 8 without a word
+        with self.assertRaisesRegex(TypeError, "Settings: no setting 'top_k'"):
+            pg.Settings(top_k=3)
+
 
 class BvhClipWithFaults(unittest.TestCase):
     """A CMU clip left out of the database, a broken elbow and a wrist the sensor lost."""
