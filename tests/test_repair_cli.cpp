@@ -452,6 +452,21 @@ TEST_CASE("posegraft-repair uses the sensor states and completes missing joints"
   CHECK(mean_error_mm(in.motion.skeleton, rep.motion, in.motion, 210 + 2 * back, in.motion.frame_count()) < 0.5);
 }
 
+TEST_CASE("posegraft-repair: --search-top-k below --top-k runs as it always has, with --top-k's value", "[cli]") {
+  // The command line is relied upon: the library no longer raises search_top_k silently, so the
+  // tool does, says so, and repairs exactly as with --search-top-k equal to --top-k.
+  Workspace w;
+  const fs::path a = w.dir / "a.bvh", b = w.dir / "b.bvh";
+  const Run below = w.run(w.base() + " --output \"" + a.string() + "\" --quiet --top-k 4 --search-top-k 2");
+  const Run equal = w.run(w.base() + " --output \"" + b.string() + "\" --quiet --top-k 4 --search-top-k 4");
+  INFO(below.err << equal.err);
+  REQUIRE(below.exit_code == 0);
+  REQUIRE(equal.exit_code == 0);
+  CHECK_THAT(below.err, Catch::Contains("--search-top-k 2 is below --top-k 4"));
+  CHECK(equal.err.empty());
+  CHECK(slurp(a) == slurp(b));
+}
+
 TEST_CASE("posegraft-repair --offline repairs a gap from both sides; labels and trusted frames as live", "[cli]") {
   Workspace w;
   const io::BvhFile in = io::read_bvh(w.input.string());
