@@ -866,6 +866,7 @@ PYBIND11_MODULE(posegraft, m) {
   POSEGRAFT_FIELD(noisy_smoothing_s, "Time constant of a noisy joint's low-passed measurement; 0 = off.");
   POSEGRAFT_FIELD(noisy_history_weight, "Share of the stream's history in a noisy joint's estimate (0..1).");
   POSEGRAFT_FIELD(undo_leg_swap, "Exchange swapped legs back.");
+  POSEGRAFT_FIELD(turn_flips_back, "Turn a roll flip back in place instead of taking the joint from the database.");
   POSEGRAFT_FIELD(knee_bend_test, "Judge the knees' hinge bend.");
   POSEGRAFT_FIELD(elbow_bend_test, "Judge the elbows' backward bend.");
   POSEGRAFT_FIELD(history_frames, "Frames of the stream's own history searched beside the database; 0 = off.");
@@ -915,6 +916,7 @@ PYBIND11_MODULE(posegraft, m) {
   POSEGRAFT_FIELD(noisy_smoothing_s, "Time constant of a noisy joint's low-passed measurement, seconds (0..10; 0 = off).");
   POSEGRAFT_FIELD(range_of_motion, "Which joints the range-of-motion cue judges (RangeOfMotionTest).");
   POSEGRAFT_FIELD(undo_leg_swap, "Exchange swapped legs back.");
+  POSEGRAFT_FIELD(turn_flips_back, "Turn a roll flip back in place instead of taking the joint from the database.");
 #undef POSEGRAFT_FIELD
 
   py::class_<Database, std::shared_ptr<Database>>(m, "Database",

@@ -500,5 +500,28 @@ TEST_CASE("A twist flip keeps the measured bone directions: joint centres stay w
     CHECK(flipped == last - first);  // repaired in place from the flip to its undo
     CHECK(mean_mm < 5.0);
     CHECK(worst_mm < 15.0);
+    // PipelineConfig::turn_flips_back = false (Settings::paper()): the flipped joint from the
+    // database, as the paper replaces any low joint: the joint centres move by centimetres
+    PipelineConfig paper;
+    paper.turn_flips_back = false;
+    Pipeline<> replaced(h.database, h.limits, paper);
+    double replaced_sum_mm = 0.0;
+    for (int f = 0; f < last + 30; ++f) {
+      const Pose& truth = h.truth.frames[static_cast<std::size_t>(f)];
+      frame.time_s = f * h.truth.frame_time_s;
+      frame.pose = truth;
+      if (f >= first && f < last) {
+        glm::quat& q = frame.pose.local_rotations[static_cast<std::size_t>(arm)];
+        q = math::normalize_or_identity(q * flip);
+        if (global) {
+          glm::quat& c = frame.pose.local_rotations[static_cast<std::size_t>(fore)];
+          c = math::normalize_or_identity(glm::conjugate(flip) * c);
+        }
+      }
+      const PipelineOutput& out = replaced.process(frame);
+      if (f >= first) replaced_sum_mm += 1000.0 * eval::mean_joint_position_error_m(s, out.pose, truth);
+    }
+    WARN("turn_flips_back = false: joint centres " << replaced_sum_mm / (last + 30 - first) << " mm on average");
+    CHECK(replaced_sum_mm / (last + 30 - first) > 2.0 * mean_mm);
   }
 }

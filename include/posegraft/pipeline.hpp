@@ -168,6 +168,11 @@ struct PipelineConfig {
   /// to the previous output (sum of the legs' joint angles); else the legs come from
   /// the database as usual. PipelineOutput::legs_exchanged says when.
   bool undo_leg_swap = true;
+  /// A joint whose roll the tracker flipped (ConfidenceLabels::flipped) is turned back by
+  /// the flip's step, keeping the motion measured since, and its children low only under it
+  /// keep their measured rotations; false: it is replaced from the database like any low
+  /// joint (the paper's method).
+  bool turn_flips_back = true;
   /// Frames of the stream's own history searched beside the database (StreamHistory):
   /// the last frames in which every joint was valid and confident. A joint to be
   /// replaced takes the rotation of the history frame whose confident joints match best
@@ -708,7 +713,8 @@ void Pipeline<Components>::own_estimates() noexcept {
       flags_.own[ju] = flags_.smoothed_own[ju] = true;
       query_input_.local_rotations[ju] = smoothed_.local_rotations[ju];
     }
-    if (flags_.valid[ju] && out_.labels.flipped[ju]) {
+    const bool flipped = config().turn_flips_back && out_.labels.flipped[ju];
+    if (flags_.valid[ju] && flipped) {
       // a flip keeps what is right in the joint: the motion since, without the flip
       flags_.own[ju] = true;
       query_input_.local_rotations[ju] =
@@ -716,7 +722,8 @@ void Pipeline<Components>::own_estimates() noexcept {
     }
     // a joint low only under a flipped (or so kept) parent keeps its measured local
     // rotation: the flip turned the parent, not this joint
-    flags_.trust_measured[ju] = flags_.valid[ju] && (low_under(j, out_.labels.flipped) || low_under(j, flags_.trust_measured));
+    flags_.trust_measured[ju] =
+        flags_.valid[ju] && config().turn_flips_back && (low_under(j, out_.labels.flipped) || low_under(j, flags_.trust_measured));
   }
   out_.legs_exchanged = try_leg_exchange();
   if (out_.legs_exchanged)

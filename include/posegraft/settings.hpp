@@ -6,7 +6,7 @@
 //   if (const std::string problem = settings.validate(); !problem.empty()) report(problem);
 //   posegraft::PipelineModel<> model(database, limits, settings);   // throws on a bad value too
 //
-// Settings is the surface: nine fields, each with its unit and what it is for. Everything
+// Settings is the surface: ten fields, each with its unit and what it is for. Everything
 // else the pipeline needs is derived from them (frame counts from frame_rate_hz) or is
 // an internal constant of PipelineConfig whose comment names its source. No field
 // changes another: each one maps onto its own PipelineConfig fields (to_config()).
@@ -78,14 +78,18 @@ struct Settings {
   /// Swapped legs (both thighs low) are exchanged back when that uncrosses them and lies
   /// closer to the previous output, instead of taken from the database (on/off).
   bool undo_leg_swap = true;
+  /// A roll flip (a bone turned about itself by the tracker) is turned back in place,
+  /// keeping the measured motion, instead of taken from the database (on/off): the joint
+  /// centres stay where they were measured.
+  bool turn_flips_back = true;
 
   /// posegraft's defaults: to_config() is PipelineConfig{} at 30 fps.
   static Settings defaults() noexcept { return Settings{}; }
   /// The seed paper's method (Tanaka et al.) without posegraft's extensions: the four
   /// cues with the range-of-motion cue on every joint, the exact Eq. 1 search, Eq. 2 on
   /// the best match alone, no stream history, no in-place repair of noisy joints or
-  /// swapped legs, no bend-only tests. The Integrator's fades stay (the paper blends
-  /// too). One extension has no switch yet: a roll flip is still turned back in place.
+  /// swapped legs or roll flips, no bend-only tests. The Integrator's fades stay (the
+  /// paper blends too).
   static Settings paper() noexcept;
 
   /// Empty when every field is in range; else one line naming the field, its value and
@@ -153,6 +157,7 @@ inline Settings Settings::paper() noexcept {
   s.noisy_smoothing_s = 0.f;  // noisy joints from the database like any low joint
   s.range_of_motion = RangeOfMotionTest::every_joint;
   s.undo_leg_swap = false;
+  s.turn_flips_back = false;
   return s;
 }
 
@@ -190,6 +195,7 @@ inline PipelineConfig Settings::to_config() const {
   c.knee_bend_test = range_of_motion == RangeOfMotionTest::knees || range_of_motion == RangeOfMotionTest::knees_and_elbows;
   c.elbow_bend_test = range_of_motion == RangeOfMotionTest::knees_and_elbows;
   c.undo_leg_swap = undo_leg_swap;
+  c.turn_flips_back = turn_flips_back;
   return c;
 }
 
