@@ -468,14 +468,16 @@ TEST_CASE("A twist flip keeps the measured bone directions: joint centres stay w
   REQUIRE(arm >= 0);
   REQUIRE(fore >= 0);
   const glm::quat flip = math::from_axis_angle(bone_axis(s, arm), 170.f * math::kPi / 180.f);
-  for (const bool global : {false, true}) {
-    INFO((global ? "global" : "local") << " flip model");
-    Pipeline<> pipeline(h.database, h.limits);
-    Frame frame(s.joint_count());
-    const int first = 60, last = first + static_cast<int>(std::lround(1.5 / h.truth.frame_time_s));
-    REQUIRE(last + 30 < h.truth.frame_count());
-    double sum_mm = 0.0, worst_mm = 0.0;
+  const int first = 60, last = first + static_cast<int>(std::lround(1.5 / h.truth.frame_time_s));
+  REQUIRE(last + 30 < h.truth.frame_count());
+  struct Run {
+    double mean_mm = 0.0, worst_mm = 0.0;
     int flipped = 0;
+  };
+  // the clip with the flip, from `first` on scored against the truth
+  auto run = [&](Pipeline<>& pipeline, bool global) {
+    Frame frame(s.joint_count());
+    Run r;
     for (int f = 0; f < last + 30; ++f) {
       const Pose& truth = h.truth.frames[static_cast<std::size_t>(f)];
       frame.time_s = f * h.truth.frame_time_s;
@@ -490,38 +492,28 @@ TEST_CASE("A twist flip keeps the measured bone directions: joint centres stay w
       }
       const PipelineOutput& out = pipeline.process(frame);
       if (f < first) continue;
-      flipped += f < last && out.labels.flipped[static_cast<std::size_t>(arm)];
+      r.flipped += f < last && out.labels.flipped[static_cast<std::size_t>(arm)];
       const double mm = 1000.0 * eval::mean_joint_position_error_m(s, out.pose, truth);
-      sum_mm += mm;
-      worst_mm = std::max(worst_mm, mm);
+      r.mean_mm += mm / (last + 30 - first);
+      r.worst_mm = std::max(r.worst_mm, mm);
     }
-    const double mean_mm = sum_mm / (last + 30 - first);
-    WARN((global ? "global" : "local") << " flip model: joint centres " << mean_mm << " mm on average, at worst " << worst_mm << " mm");
-    CHECK(flipped == last - first);  // repaired in place from the flip to its undo
-    CHECK(mean_mm < 5.0);
-    CHECK(worst_mm < 15.0);
+    return r;
+  };
+  for (const bool global : {false, true}) {
+    INFO((global ? "global" : "local") << " flip model");
+    Pipeline<> pipeline(h.database, h.limits);
+    const Run r = run(pipeline, global);
+    WARN((global ? "global" : "local") << " flip model: joint centres " << r.mean_mm << " mm on average, at worst " << r.worst_mm << " mm");
+    CHECK(r.flipped == last - first);  // repaired in place from the flip to its undo
+    CHECK(r.mean_mm < 5.0);
+    CHECK(r.worst_mm < 15.0);
     // PipelineConfig::turn_flips_back = false (Settings::paper()): the flipped joint from the
     // database, as the paper replaces any low joint: the joint centres move by centimetres
     PipelineConfig paper;
     paper.turn_flips_back = false;
     Pipeline<> replaced(h.database, h.limits, paper);
-    double replaced_sum_mm = 0.0;
-    for (int f = 0; f < last + 30; ++f) {
-      const Pose& truth = h.truth.frames[static_cast<std::size_t>(f)];
-      frame.time_s = f * h.truth.frame_time_s;
-      frame.pose = truth;
-      if (f >= first && f < last) {
-        glm::quat& q = frame.pose.local_rotations[static_cast<std::size_t>(arm)];
-        q = math::normalize_or_identity(q * flip);
-        if (global) {
-          glm::quat& c = frame.pose.local_rotations[static_cast<std::size_t>(fore)];
-          c = math::normalize_or_identity(glm::conjugate(flip) * c);
-        }
-      }
-      const PipelineOutput& out = replaced.process(frame);
-      if (f >= first) replaced_sum_mm += 1000.0 * eval::mean_joint_position_error_m(s, out.pose, truth);
-    }
-    WARN("turn_flips_back = false: joint centres " << replaced_sum_mm / (last + 30 - first) << " mm on average");
-    CHECK(replaced_sum_mm / (last + 30 - first) > 2.0 * mean_mm);
+    const Run p = run(replaced, global);
+    WARN("turn_flips_back = false: joint centres " << p.mean_mm << " mm on average");
+    CHECK(p.mean_mm > 2.0 * r.mean_mm);
   }
 }
