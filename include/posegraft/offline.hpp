@@ -69,9 +69,6 @@ class OfflineRepair {
       const bool trusted = labels.label[ju] == Label::confident;
       trusted_.push_back(trusted);
       keep_live_.push_back(!trusted && (output.own_estimate[ju] || labels.decided_by[ju] == Cue::range_of_motion));
-      // as the pipeline passes a measured joint through: normalised only beyond float noise
-      const glm::quat& q = frame.pose.local_rotations[ju];
-      measured_.push_back(!trusted ? math::identity() : math::is_unit(q, 1e-5f) ? q : math::normalize_or_identity(q));
       live_.push_back(live.local_rotations[ju]);
     }
   }
@@ -109,7 +106,7 @@ class OfflineRepair {
       std::size_t t = 0;
       while (t < T) {
         if (trusted_[at(t, j)]) {
-          out[t].local_rotations[ju] = measured_[at(t, j)];
+          out[t].local_rotations[ju] = measured(t, j);
           ++t;
           continue;
         }
@@ -130,6 +127,10 @@ class OfflineRepair {
 
  private:
   std::size_t at(std::size_t t, int j) const noexcept { return t * static_cast<std::size_t>(n_) + static_cast<std::size_t>(j); }
+  /// Joint j's measurement at trusted frame t, as the pipeline passed it through.
+  glm::quat measured(std::size_t t, int j) const noexcept {
+    return as_measured(frames_[t].pose.local_rotations[static_cast<std::size_t>(j)]);
+  }
 
   /// Frames [s, e) of joint j are untrusted, with a trusted frame on at least one side.
   void fill_run(int j, std::size_t s, std::size_t e, const std::vector<glm::quat>& back, const std::vector<bool>& back_trusted,
@@ -137,8 +138,8 @@ class OfflineRepair {
     const std::size_t T = frames_.size();
     const bool has_a = s > 0, has_b = e < T;
     const auto ju = static_cast<std::size_t>(j);
-    const glm::quat c_a = has_a ? glm::conjugate(live_[at(s - 1, j)]) * measured_[at(s - 1, j)] : glm::quat();
-    const glm::quat c_b = has_b ? glm::conjugate(live_[at(e - 1, j)]) * measured_[at(e, j)] : glm::quat();
+    const glm::quat c_a = has_a ? glm::conjugate(live_[at(s - 1, j)]) * measured(s - 1, j) : glm::quat();
+    const glm::quat c_b = has_b ? glm::conjugate(live_[at(e - 1, j)]) * measured(e, j) : glm::quat();
     const glm::quat from = has_a ? c_a : c_b, to = has_b ? c_b : c_a;
     const double t_a = has_a ? frames_[s - 1].time_s : frames_[s].time_s;
     const double t_b = has_b ? frames_[e].time_s : frames_[e - 1].time_s;
@@ -157,7 +158,7 @@ class OfflineRepair {
   std::vector<Frame> frames_;
   std::vector<glm::vec3> roots_;
   std::vector<bool> trusted_, keep_live_;
-  std::vector<glm::quat> measured_, live_;
+  std::vector<glm::quat> live_;
 };
 
 }  // namespace posegraft

@@ -202,6 +202,13 @@ struct PipelineConfig {
   std::string validate() const;
 };
 
+/// A valid measured rotation as the pipeline passes it through: bit for bit, normalised
+/// only beyond float noise (a norm of 1.0009, inside is_unit's default 1e-3, would
+/// otherwise reach the avatar; found by tests/test_pipeline_abuse.cpp).
+inline glm::quat as_measured(const glm::quat& q) noexcept {
+  return math::is_unit(q, 1e-5f) ? q : math::normalize_or_identity(q);
+}
+
 struct PipelineOutput {
   /// The avatar's pose: local rotations + root translation.
   Pose pose;
@@ -655,10 +662,7 @@ void Pipeline<Components>::sanitise(const Frame& frame) noexcept {
     // measured (found by tests/test_pipeline_abuse.cpp).
     const float norm2 = math::dot(q, q);
     bool ok = layout_ok && clean_.state[ju] != JointState::missing && math::is_finite(q) && norm2 > 1e-6f && std::isfinite(norm2);
-    // Normalise anything beyond float noise: a measured joint is passed through bit for
-    // bit, so a norm of 1.0009 (inside is_unit's default 1e-3) would reach the avatar
-    // (found by tests/test_pipeline_abuse.cpp).
-    if (ok && !math::is_unit(q, 1e-5f)) q = math::normalize_or_identity(q);
+    if (ok) q = as_measured(q);
     if (!ok) {
       clean_.state[ju] = JointState::missing;
       q = last_valid_.local_rotations[ju];
