@@ -454,6 +454,16 @@ int run(const Options& o) {
     repaired.frames.push_back(rig_motion.frames[f]);
     labels[f].fill(to_string(Label::missing));
   }
+  // A repaired pose of the layout as frame f of the output: the input's root translation,
+  // and back onto the input's rig, whose joints turn as the layout's did.
+  auto output_frame = [&](std::size_t f, const Pose& repaired_pose) {
+    Pose pose = repaired_pose;
+    pose.root_translation_m = motion.frames[f].root_translation_m;
+    if (!adapter) return pose;
+    Pose rig_pose;
+    adapter->to_rig(rig_motion.frames[f], motion.frames[f], pose, rig_pose);
+    return rig_pose;
+  };
   for (std::size_t f = passed; f < motion.frames.size(); ++f) {
     if (kinect) {
       frame = sensor.frames[f];  // real time stamps and the tracker's states
@@ -475,14 +485,7 @@ int run(const Options& o) {
     from_history += out.from_history;
     if (!o.html.empty()) record.add(frame, out);
     if (o.offline) offline.add(frame, out);
-    Pose pose = out.pose;
-    pose.root_translation_m = motion.frames[f].root_translation_m;  // root translation kept
-    if (adapter) {  // back onto the input's rig: its joints turn as the layout's did
-      Pose rig_pose;
-      adapter->to_rig(rig_motion.frames[f], motion.frames[f], pose, rig_pose);
-      pose = rig_pose;
-    }
-    repaired.frames.push_back(pose);
+    repaired.frames.push_back(output_frame(f, out.pose));
     for (int j = 0; j < repaired.skeleton.joint_count(); ++j)  // a rig joint speaks with its layout joint's label
       labels[f][static_cast<std::size_t>(j)] = to_string(out.labels.label[static_cast<std::size_t>(adapter ? adapter->representative(j) : j)]);
     for (int j = 0; j < skeleton.joint_count(); ++j) {
@@ -498,15 +501,8 @@ int run(const Options& o) {
     const std::vector<Pose> both_sides = offline.finish(pipeline);
     for (std::size_t i = 0; i < both_sides.size(); ++i) {
       const std::size_t f = passed + i;
-      Pose pose = both_sides[i];
-      pose.root_translation_m = motion.frames[f].root_translation_m;  // root translation kept
-      if (!o.html.empty()) record.output[f].local_rotations = pose.local_rotations;
-      if (adapter) {  // back onto the input's rig, as in the live loop
-        Pose rig_pose;
-        adapter->to_rig(rig_motion.frames[f], motion.frames[f], pose, rig_pose);
-        pose = rig_pose;
-      }
-      repaired.frames[f] = pose;
+      if (!o.html.empty()) record.output[f].local_rotations = both_sides[i].local_rotations;
+      repaired.frames[f] = output_frame(f, both_sides[i]);
     }
   }
 

@@ -97,6 +97,13 @@ int main(int argc, char** argv) try {
   const auto nj = static_cast<std::size_t>(skeleton.joint_count());
   std::vector<float> rotations(frames.size() * nj * 4);
   std::vector<std::uint8_t> labels(frames.size() * nj), replaced(frames.size() * nj);
+  auto write_rotation = [&](std::size_t f, std::size_t j, const glm::quat& q) {
+    float* r = &rotations[(f * nj + j) * 4];
+    r[0] = q.x;
+    r[1] = q.y;
+    r[2] = q.z;
+    r[3] = q.w;
+  };
   std::printf("frames %zu joints %zu loop_s", frames.size(), nj);
   OfflineRepair both_sides(skeleton.joint_count());
   for (int run = 0; run < repeat; ++run) {
@@ -109,12 +116,7 @@ int main(int argc, char** argv) try {
       const PipelineOutput& o = pipeline.process(frame);
       if (offline) both_sides.add(frame, o);
       for (std::size_t j = 0; j < nj; ++j) {
-        const glm::quat& q = o.pose.local_rotations[j];
-        float* r = &rotations[(f * nj + j) * 4];
-        r[0] = q.x;
-        r[1] = q.y;
-        r[2] = q.z;
-        r[3] = q.w;
+        write_rotation(f, j, o.pose.local_rotations[j]);
         labels[f * nj + j] = static_cast<std::uint8_t>(o.labels.label[j]);
         replaced[f * nj + j] = o.replaced[j];
       }
@@ -125,14 +127,7 @@ int main(int argc, char** argv) try {
   if (offline) {
     const std::vector<Pose> repaired = both_sides.finish(pipeline);
     for (std::size_t f = 0; f < frames.size(); ++f)
-      for (std::size_t j = 0; j < nj; ++j) {
-        const glm::quat& q = repaired[f].local_rotations[j];
-        float* r = &rotations[(f * nj + j) * 4];
-        r[0] = q.x;
-        r[1] = q.y;
-        r[2] = q.z;
-        r[3] = q.w;
-      }
+      for (std::size_t j = 0; j < nj; ++j) write_rotation(f, j, repaired[f].local_rotations[j]);
   }
   if (!out.empty()) {
     write_file(out + ".rotations", rotations.data(), rotations.size() * sizeof(float));
