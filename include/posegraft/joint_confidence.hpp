@@ -209,9 +209,8 @@ struct ConfidenceConfig {
   /// A joint that moved before and then repeats exactly the same rotation (geodesic step
   /// below frozen_epsilon_rad) in frames spanning this long (s; each frame counted with its
   /// time step), while some other joint of the frame moves, is frozen; 0 disables. 0.2 s
-  /// (6 frames at 30 fps). The shared CMU clips hold a joint exactly for up to 20 frames at
-  /// 30 fps where the capture solver filled a gap (03_02, 06_02); those holds are flagged
-  /// too (docs/confidence.md).
+  /// (6 frames at 30 fps). Motion capture can hold a joint exactly where its solver filled
+  /// a gap; such holds are flagged too (docs/confidence.md, the defaults table).
   float frozen_s = 0.2f;
   float frozen_epsilon_rad = 1e-6f;
   /// Resumption (on by default): the step that ends a fault the cue has seen -- the step
