@@ -24,7 +24,7 @@ include(CMakePackageConfigHelpers)
 
 # --- dependencies (Debian: libglm-dev; optional libflann-dev, liblz4-dev) ----------
 find_package(glm CONFIG REQUIRED)
-# FLANN is optional: only detail/search_flann.hpp (the FLANN-backed search policies the
+# FLANN is optional: only runtime/search_flann.hpp (the FLANN-backed search policies the
 # benchmarks compare) uses it, and nothing the umbrella header includes does. Its C++ API
 # is header-only, but its serialisation code calls LZ4 and Debian's flann config does not
 # say so. posegraft::flann carries FLANN's include directory and the LZ4 link dependency;
@@ -79,7 +79,7 @@ if(POSEGRAFT_INSTALL)
 include(CMakeFindDependencyMacro)
 find_dependency(glm CONFIG)
 include("${CMAKE_CURRENT_LIST_DIR}/posegraft-targets.cmake")
-# Optional: posegraft::flann, for posegraft/detail/search_flann.hpp (FLANN + LZ4).
+# Optional: posegraft::flann, for posegraft/runtime/search_flann.hpp (FLANN + LZ4).
 @POSEGRAFT_FLANN_BLOCK@
 ]=] @ONLY)
   write_basic_package_version_file(${PROJECT_BINARY_DIR}/posegraft-config-version.cmake

@@ -11,11 +11,11 @@
 // frames: forward kinematics alone (which evaluate() also does, for the capsule body).
 // The ratio median(evaluate) / median(FK) says what the cues cost beyond FK.
 // Nothing is asserted: benchmarks print figures (docs/confidence.md has them).
-#include <posegraft/eval/fault_injector.hpp>
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/joint_confidence.hpp>
-#include <posegraft/layouts.hpp>
-#include <posegraft/retarget.hpp>
+#include <posegraft/core/layouts.hpp>
+#include <posegraft/runtime/joint_confidence.hpp>
+#include <posegraft/setup/io/bvh.hpp>
+#include <posegraft/setup/retarget.hpp>
+#include <posegraft/tools/fault_injector.hpp>
 
 #include <algorithm>
 #include <chrono>

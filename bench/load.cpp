@@ -6,7 +6,7 @@
 //
 // Prints: samples, bytes held (PoseDatabase::memory_bytes), load seconds, the pass's
 // seconds, peak RSS (getrusage). docs/benchmarks.md#loading has the figures.
-#include <posegraft/pose_database.hpp>
+#include <posegraft/setup/pose_database.hpp>
 
 #include <chrono>
 #include <cstdio>

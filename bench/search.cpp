@@ -31,12 +31,12 @@
 // queries, median_us, p99_us, mean_us, first_query_median_us, recall_at_1, build_ms,
 // memory_bytes, database_bytes, rows_per_query, boxes_per_query,
 // row_bounds_per_query, feature_floats, wall_median_us, wall_p99_us).
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/layouts.hpp>
-#include <posegraft/pose_database.hpp>
-#include <posegraft/replacement_solver.hpp>
-#include <posegraft/retarget.hpp>
-#include <posegraft/search_flann.hpp>
+#include <posegraft/core/layouts.hpp>
+#include <posegraft/runtime/replacement_solver.hpp>
+#include <posegraft/runtime/search_flann.hpp>
+#include <posegraft/setup/io/bvh.hpp>
+#include <posegraft/setup/pose_database.hpp>
+#include <posegraft/setup/retarget.hpp>
 
 #include <algorithm>
 #include <chrono>

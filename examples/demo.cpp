@@ -6,7 +6,7 @@
 //    and draws six poses as stick figures (OUT/poses.svg).
 // 2. Holds one clip out (--clip, default 09_12), builds the pose database from the
 //    others (CMU skeleton, 30 fps, mirrored), injects sensor-like faults into the
-//    held-out clip at 30 fps (eval/fault_injector.hpp, seeded), repairs it frame by
+//    held-out clip at 30 fps (tools/fault_injector.hpp, seeded), repairs it frame by
 //    frame with posegraft::Pipeline and writes
 //      OUT/repaired.bvh   the repaired motion
 //      OUT/figure2.svg    a figure like the paper's Figure 2 for a few faulty frames:
@@ -16,9 +16,9 @@
 //      OUT/summary.txt    error before and after (also printed)
 // Paths are relative to the current directory; the README runs it from the project root.
 #include <posegraft/posegraft.hpp>
-#include <posegraft/eval/fault_injector.hpp>
-#include <posegraft/eval/metrics.hpp>
-#include <posegraft/pipeline.hpp>
+#include <posegraft/tools/fault_injector.hpp>
+#include <posegraft/tools/metrics.hpp>
+#include <posegraft/runtime/pipeline.hpp>
 
 #include "support/database_setup.hpp"
 #include "support/run_record.hpp"

@@ -15,11 +15,11 @@
 // Output: DIR/report.md (tables, figures), DIR/*.svg, DIR/numbers.tsv (every reported
 // number except timings: two runs with the same options give identical files).
 #include <posegraft/posegraft.hpp>
-#include <posegraft/adapters/positions_to_rotations.hpp>
-#include <posegraft/eval/fault_injector.hpp>
-#include <posegraft/io/kinect2_csv.hpp>
-#include <posegraft/offline.hpp>
-#include <posegraft/pipeline.hpp>
+#include <posegraft/runtime/adapters/positions_to_rotations.hpp>
+#include <posegraft/tools/fault_injector.hpp>
+#include <posegraft/setup/io/kinect2_csv.hpp>
+#include <posegraft/setup/offline.hpp>
+#include <posegraft/runtime/pipeline.hpp>
 
 #include "support/database_setup.hpp"
 #include "support/eval_baselines.hpp"

@@ -10,9 +10,9 @@
 // rate) and appended to the previous ones; all clips must share one skeleton. With
 // --seconds the sequence is cut, or repeated and then cut, to exactly that length
 // (docs/viewer.md uses a 2-minute clip made that way to measure loading time).
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/io/html_player.hpp>
-#include <posegraft/motion.hpp>
+#include <posegraft/core/motion.hpp>
+#include <posegraft/setup/io/bvh.hpp>
+#include <posegraft/tools/html_player.hpp>
 
 #include <cmath>
 #include <cstdio>

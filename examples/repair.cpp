@@ -6,9 +6,9 @@
 // This command line is relied upon: options are only ever added. See
 // docs/pipeline.md#posegraft-repair for the contract (inputs, outputs, exit codes).
 #include <posegraft/posegraft.hpp>
-#include <posegraft/io/states_csv.hpp>
-#include <posegraft/offline.hpp>
-#include <posegraft/pipeline.hpp>
+#include <posegraft/tools/states_csv.hpp>
+#include <posegraft/setup/offline.hpp>
+#include <posegraft/runtime/pipeline.hpp>
 
 #include "support/database_setup.hpp"
 #include "support/kinect_input.hpp"

@@ -10,10 +10,10 @@
 // Thread safety: as Pipeline::process (one pipeline, one thread at a time).
 #pragma once
 
-#include <posegraft/detail/math.hpp>
-#include <posegraft/offline.hpp>
-#include <posegraft/pipeline.hpp>
-#include <posegraft/pose.hpp>
+#include <posegraft/core/math.hpp>
+#include <posegraft/core/pose.hpp>
+#include <posegraft/runtime/pipeline.hpp>
+#include <posegraft/setup/offline.hpp>
 
 #include <cstddef>
 #include <cstdint>

@@ -23,7 +23,7 @@
 // refuses a second concurrent call (RuntimeError) instead of racing; distinct Pipelines
 // of one PipelineModel run in parallel.
 #include <posegraft/posegraft.hpp>
-#include <posegraft/io/states_csv.hpp>
+#include <posegraft/tools/states_csv.hpp>
 
 #include "clip_loop.hpp"
 #include "support/database_setup.hpp"

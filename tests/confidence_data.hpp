@@ -6,12 +6,12 @@
 // operating point (the tests use the defaults; tools/confidence_sweep.cpp others).
 #pragma once
 
-#include <posegraft/eval/fault_injector.hpp>
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/joint_confidence.hpp>
-#include <posegraft/layouts.hpp>
-#include <posegraft/limit_table.hpp>
-#include <posegraft/retarget.hpp>
+#include <posegraft/core/layouts.hpp>
+#include <posegraft/runtime/joint_confidence.hpp>
+#include <posegraft/runtime/limit_table.hpp>
+#include <posegraft/setup/io/bvh.hpp>
+#include <posegraft/setup/retarget.hpp>
+#include <posegraft/tools/fault_injector.hpp>
 
 #include <algorithm>
 #include <array>

@@ -14,10 +14,10 @@
 // follow a flip is counted as an error; docs/pipeline.md reports both figures.
 #pragma once
 
-#include <posegraft/eval/fault_injector.hpp>
-#include <posegraft/eval/metrics.hpp>
-#include <posegraft/pipeline.hpp>
 #include <posegraft/posegraft.hpp>
+#include <posegraft/runtime/pipeline.hpp>
+#include <posegraft/tools/fault_injector.hpp>
+#include <posegraft/tools/metrics.hpp>
 
 #include "confidence_data.hpp"
 #include "test_support.hpp"

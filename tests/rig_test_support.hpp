@@ -2,8 +2,8 @@
 // UE mannequin rigs, for which the project has no data files).
 #pragma once
 
-#include <posegraft/motion.hpp>
-#include <posegraft/skeleton.hpp>
+#include <posegraft/core/motion.hpp>
+#include <posegraft/core/skeleton.hpp>
 
 #include <map>
 #include <string>

@@ -1,8 +1,8 @@
 // BVH reader/writer: conventions on constructed files, malformed inputs with their
 // exact messages, and acceptance on the real CMU files (sample set always, the
 // shared set when ../shared/data exists).
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/layouts.hpp>
+#include <posegraft/core/layouts.hpp>
+#include <posegraft/setup/io/bvh.hpp>
 
 #include "test_support.hpp"
 

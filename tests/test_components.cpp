@@ -5,8 +5,8 @@
 //
 // Protocol: the held-out clip of tests/pipeline_pool.hpp with one fault sequence
 // (eval::inject_faults, seed 3), the first 120 frames.
-#include <posegraft/eval/fault_injector.hpp>
-#include <posegraft/pipeline.hpp>
+#include <posegraft/runtime/pipeline.hpp>
+#include <posegraft/tools/fault_injector.hpp>
 
 #include "pipeline_pool.hpp"
 

@@ -1,6 +1,6 @@
 // Core types: Skeleton validation, layouts, FK, rotation math, mirroring.
 #include <posegraft/posegraft.hpp>
-#include <posegraft/io/bvh.hpp>
+#include <posegraft/setup/io/bvh.hpp>
 
 #include <catch2/catch.hpp>
 

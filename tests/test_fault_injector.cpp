@@ -2,7 +2,7 @@
 // ground-truth mask, limbs of every skeleton, dropped frames; the repair error metric.
 #include "confidence_data.hpp"
 
-#include <posegraft/eval/metrics.hpp>
+#include <posegraft/tools/metrics.hpp>
 
 #include <catch2/catch.hpp>
 

@@ -3,9 +3,9 @@
 // with a small JSON reader, and every joint of every frame compared with posegraft's own
 // forward kinematics of the BVH. POSEGRAFT_ASSIMP is the assimp program CMake found
 // (empty: the test fails and says which package to install).
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/layouts.hpp>
-#include <posegraft/retarget.hpp>
+#include <posegraft/core/layouts.hpp>
+#include <posegraft/setup/io/bvh.hpp>
+#include <posegraft/setup/retarget.hpp>
 
 #include "rig_test_support.hpp"
 

@@ -3,10 +3,10 @@
 // escaping is safe, validation names the problem, writes are atomic, limbs are
 // grouped right on every built-in layout and on the CMU skeleton.
 // (The page's script itself runs in a real browser in tests/browser/.)
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/io/html_player.hpp>
-#include <posegraft/joint_confidence.hpp>
-#include <posegraft/layouts.hpp>
+#include <posegraft/core/layouts.hpp>
+#include <posegraft/runtime/joint_confidence.hpp>
+#include <posegraft/setup/io/bvh.hpp>
+#include <posegraft/tools/html_player.hpp>
 
 #include <catch2/catch.hpp>
 

@@ -1,9 +1,9 @@
 // Integrator: cross-fades bounded per frame, measured joints bit-identical where no
 // fade is active, limits respected, self-penetrating candidates avoided.
 #include <posegraft/posegraft.hpp>
-#include <posegraft/body_model.hpp>
-#include <posegraft/integrator.hpp>
-#include <posegraft/limit_table.hpp>
+#include <posegraft/runtime/body_model.hpp>
+#include <posegraft/runtime/integrator.hpp>
+#include <posegraft/runtime/limit_table.hpp>
 
 #include <catch2/catch.hpp>
 

@@ -1,7 +1,7 @@
 // Kinect v2 CSV reader: the 4 real recordings (sample copy always; the shared
 // copy too when present) and malformed rows with file:line:field messages.
-#include <posegraft/io/kinect2_csv.hpp>
-#include <posegraft/layouts.hpp>
+#include <posegraft/core/layouts.hpp>
+#include <posegraft/setup/io/kinect2_csv.hpp>
 
 #include <catch2/catch.hpp>
 

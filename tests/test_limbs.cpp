@@ -1,4 +1,4 @@
-// Limbs (posegraft/limbs.hpp): the legs of every skeleton, and exchange_legs -- each leg's
+// Limbs (posegraft/runtime/limbs.hpp): the legs of every skeleton, and exchange_legs -- each leg's
 // joints moved to the other leg's positions, bones re-aimed -- on real CMU poses and the
 // sensor layouts: where the bones point, that twice comes back close to the start, that
 // the hips and the rest of the body stay, that it allocates nothing.
@@ -8,7 +8,7 @@
 
 #include "confidence_data.hpp"
 
-#include <posegraft/limbs.hpp>
+#include <posegraft/runtime/limbs.hpp>
 
 #include <catch2/catch.hpp>
 

@@ -1,15 +1,15 @@
 // OfflineRepair: every run of untrusted frames of a joint joined to the measurements on
-// both sides of it (posegraft/offline.hpp), on constructed runs and on a real clip.
+// both sides of it (posegraft/setup/offline.hpp), on constructed runs and on a real clip.
 #include <catch2/catch.hpp>
 
-#include <posegraft/eval/fault_injector.hpp>
-#include <posegraft/eval/metrics.hpp>
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/layouts.hpp>
-#include <posegraft/offline.hpp>
-#include <posegraft/pipeline.hpp>
-#include <posegraft/pose_database.hpp>
-#include <posegraft/retarget.hpp>
+#include <posegraft/core/layouts.hpp>
+#include <posegraft/runtime/pipeline.hpp>
+#include <posegraft/setup/io/bvh.hpp>
+#include <posegraft/setup/offline.hpp>
+#include <posegraft/setup/pose_database.hpp>
+#include <posegraft/setup/retarget.hpp>
+#include <posegraft/tools/fault_injector.hpp>
+#include <posegraft/tools/metrics.hpp>
 
 #include "test_support.hpp"
 

@@ -2,8 +2,8 @@
 // functions (NiTE2 itself is not installed here, so openni2.hpp's template is what
 // runs): joint order and sides, NiTE's world -> body frame, confidences -> states,
 // untracked skeletons, both rotation sources, no allocation.
-#include <posegraft/adapters/openni2.hpp>
-#include <posegraft/layouts.hpp>
+#include <posegraft/core/layouts.hpp>
+#include <posegraft/runtime/adapters/openni2.hpp>
 
 #include <catch2/catch.hpp>
 

@@ -1,8 +1,8 @@
 // Orientation input: each sensor's conventions on constructed poses (a T-pose and a
 // known arm raise written directly in the sensor's own coordinates), the tracking
 // state mappings, round trips, calibration, and the no-allocation guarantee.
-#include <posegraft/adapters/orientation_input.hpp>
-#include <posegraft/layouts.hpp>
+#include <posegraft/core/layouts.hpp>
+#include <posegraft/runtime/adapters/orientation_input.hpp>
 
 #include <catch2/catch.hpp>
 

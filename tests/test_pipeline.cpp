@@ -6,9 +6,9 @@
 // eval::inject_faults. Error = mean joint position error (FK, metres) over the joints
 // that carry data (fingers and eyes aside).
 #include <posegraft/posegraft.hpp>
-#include <posegraft/eval/fault_injector.hpp>
-#include <posegraft/eval/metrics.hpp>
-#include <posegraft/pipeline.hpp>
+#include <posegraft/tools/fault_injector.hpp>
+#include <posegraft/tools/metrics.hpp>
+#include <posegraft/runtime/pipeline.hpp>
 
 #include "pipeline_pool.hpp"
 #include "test_support.hpp"

@@ -18,9 +18,9 @@
 //     only the good frames -- same labels, rotations within 1e-3 rad, same root
 //     translation -- within kRecoveryFrames good frames, and stays equal until the
 //     next burst.
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/motion.hpp>
-#include <posegraft/pipeline.hpp>
+#include <posegraft/core/motion.hpp>
+#include <posegraft/runtime/pipeline.hpp>
+#include <posegraft/setup/io/bvh.hpp>
 
 #include "allocation_counter.hpp"
 

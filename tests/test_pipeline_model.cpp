@@ -5,8 +5,8 @@
 // Protocol: the held-out clip of tests/pipeline_pool.hpp (database = the other sample
 // clips); the six streams are that clip with six fault sequences (eval::inject_faults,
 // seeds 1..6), so every stream takes its own path through the database.
-#include <posegraft/eval/fault_injector.hpp>
-#include <posegraft/pipeline.hpp>
+#include <posegraft/runtime/pipeline.hpp>
+#include <posegraft/tools/fault_injector.hpp>
 
 #include "pipeline_pool.hpp"
 

@@ -1,11 +1,11 @@
 // PoseDatabase: feature embedding, build from real CMU clips (skip, resample,
 // mirror, root, provenance, successors), binary cache round trip and damage.
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/layouts.hpp>
-#include <posegraft/limit_table.hpp>
-#include <posegraft/pipeline.hpp>
-#include <posegraft/pose_database.hpp>
-#include <posegraft/retarget.hpp>
+#include <posegraft/core/layouts.hpp>
+#include <posegraft/runtime/limit_table.hpp>
+#include <posegraft/runtime/pipeline.hpp>
+#include <posegraft/setup/io/bvh.hpp>
+#include <posegraft/setup/pose_database.hpp>
+#include <posegraft/setup/retarget.hpp>
 
 #include <catch2/catch.hpp>
 

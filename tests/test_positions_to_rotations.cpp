@@ -2,10 +2,10 @@
 // (FK -> positions -> rotations -> FK), proportion fitting on a CMU motion mapped onto
 // the Kinect v2 layout, the Kinect v2 camera transform on the real recordings, and the
 // no-allocation guarantee of the per-frame call.
-#include <posegraft/adapters/positions_to_rotations.hpp>
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/io/kinect2_csv.hpp>
-#include <posegraft/layouts.hpp>
+#include <posegraft/core/layouts.hpp>
+#include <posegraft/runtime/adapters/positions_to_rotations.hpp>
+#include <posegraft/setup/io/bvh.hpp>
+#include <posegraft/setup/io/kinect2_csv.hpp>
 
 #include "../examples/support/svg.hpp"
 

@@ -1,8 +1,8 @@
 // posegraft-repair: the relied-upon command-line contract (docs/pipeline.md).
 #include <posegraft/posegraft.hpp>
-#include <posegraft/eval/metrics.hpp>
-#include <posegraft/io/states_csv.hpp>
-#include <posegraft/limbs.hpp>
+#include <posegraft/tools/metrics.hpp>
+#include <posegraft/tools/states_csv.hpp>
+#include <posegraft/runtime/limbs.hpp>
 
 #include "rig_test_support.hpp"
 #include "test_support.hpp"

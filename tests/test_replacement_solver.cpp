@@ -1,11 +1,11 @@
 // ReplacementSolver: Eq. 1 / Eq. 2 on real CMU data retargeted to Kinect v2; every
 // accelerated search against the brute-force reference; top-k; no allocation.
-#include <posegraft/search_flann.hpp>
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/layouts.hpp>
-#include <posegraft/pose_database.hpp>
-#include <posegraft/replacement_solver.hpp>
-#include <posegraft/retarget.hpp>
+#include <posegraft/runtime/search_flann.hpp>
+#include <posegraft/setup/io/bvh.hpp>
+#include <posegraft/core/layouts.hpp>
+#include <posegraft/setup/pose_database.hpp>
+#include <posegraft/runtime/replacement_solver.hpp>
+#include <posegraft/setup/retarget.hpp>
 
 #include "test_support.hpp"
 

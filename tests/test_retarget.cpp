@@ -1,11 +1,11 @@
 // Retargeting the CMU BVH rig onto the built-in sensor layouts: bone directions of
 // the target's forward kinematics against the source BVH's, twist, errors.
-#include <posegraft/adapters/positions_to_rotations.hpp>
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/layouts.hpp>
-#include <posegraft/limbs.hpp>
-#include <posegraft/limit_table.hpp>
-#include <posegraft/retarget.hpp>
+#include <posegraft/core/layouts.hpp>
+#include <posegraft/runtime/adapters/positions_to_rotations.hpp>
+#include <posegraft/runtime/limbs.hpp>
+#include <posegraft/runtime/limit_table.hpp>
+#include <posegraft/setup/io/bvh.hpp>
+#include <posegraft/setup/retarget.hpp>
 
 #include <catch2/catch.hpp>
 

@@ -2,12 +2,12 @@
 // names, the way onto a layout and back (round trip), and that a mapped clip means the
 // same body pose (renamed CMU clips as Mixamo and UE mannequin rigs; the Bandai rig
 // when ../shared/data is present).
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/layouts.hpp>
-#include <posegraft/limbs.hpp>
-#include <posegraft/limit_table.hpp>
-#include <posegraft/retarget.hpp>
-#include <posegraft/rig_map.hpp>
+#include <posegraft/core/layouts.hpp>
+#include <posegraft/runtime/limbs.hpp>
+#include <posegraft/runtime/limit_table.hpp>
+#include <posegraft/setup/io/bvh.hpp>
+#include <posegraft/setup/retarget.hpp>
+#include <posegraft/setup/rig_map.hpp>
 
 #include <catch2/catch.hpp>
 

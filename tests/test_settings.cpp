@@ -1,8 +1,8 @@
 // Settings (settings.hpp): the presets validate, every field's bounds are refused with
 // the field's name, defaults() is PipelineConfig{}, paper() switches each extension off
 // (in the config and on data), and no setting is clamped or rewritten behind the user.
-#include <posegraft/eval/fault_injector.hpp>
-#include <posegraft/settings.hpp>
+#include <posegraft/runtime/settings.hpp>
+#include <posegraft/tools/fault_injector.hpp>
 
 #include "pipeline_pool.hpp"
 

@@ -1,8 +1,8 @@
 // Stream CSV: exact round trips (constructed frames and real CMU motion), header
 // variants, writer checks, and malformed inputs with file:line:field messages.
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/io/stream_csv.hpp>
-#include <posegraft/layouts.hpp>
+#include <posegraft/core/layouts.hpp>
+#include <posegraft/setup/io/bvh.hpp>
+#include <posegraft/setup/io/stream_csv.hpp>
 
 #include <catch2/catch.hpp>
 

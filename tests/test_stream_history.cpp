@@ -3,10 +3,10 @@
 #include "allocation_counter.hpp"
 #include "test_support.hpp"
 
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/motion.hpp>
-#include <posegraft/retarget.hpp>
-#include <posegraft/stream_history.hpp>
+#include <posegraft/core/motion.hpp>
+#include <posegraft/runtime/stream_history.hpp>
+#include <posegraft/setup/io/bvh.hpp>
+#include <posegraft/setup/retarget.hpp>
 
 #include <catch2/catch.hpp>
 

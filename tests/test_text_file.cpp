@@ -1,7 +1,7 @@
 // io::write_text_file_atomic and io::AtomicOutputs (docs/reliability.md, "Outputs"):
 // only regular files are replaced, symlinks are written through, the mode is kept,
 // long names work, and no temporary survives a full disk or a signal.
-#include <posegraft/io/text_file.hpp>
+#include <posegraft/setup/io/text_file.hpp>
 
 #include <catch2/catch.hpp>
 

@@ -16,11 +16,11 @@
 // labels to --labels. --depth-png writes the middle depth frame read as a greyscale
 // picture (near = bright, no depth = black). --expect-frames makes the exit status 1 unless exactly N depth
 // frames were read (the ctest smoke test uses it on the sample recording).
-#include <posegraft/adapters/openni2.hpp>
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/io/states_csv.hpp>
-#include <posegraft/motion.hpp>
-#include <posegraft/pipeline.hpp>
+#include <posegraft/core/motion.hpp>
+#include <posegraft/runtime/adapters/openni2.hpp>
+#include <posegraft/runtime/pipeline.hpp>
+#include <posegraft/setup/io/bvh.hpp>
+#include <posegraft/tools/states_csv.hpp>
 
 #include "../support/database_setup.hpp"
 

@@ -4,9 +4,9 @@
 #pragma once
 
 #include <posegraft/posegraft.hpp>
-#include <posegraft/pose_database.hpp>
-#include <posegraft/retarget.hpp>
-#include <posegraft/rig_map.hpp>
+#include <posegraft/setup/pose_database.hpp>
+#include <posegraft/setup/retarget.hpp>
+#include <posegraft/setup/rig_map.hpp>
 
 #include <algorithm>
 #include <filesystem>

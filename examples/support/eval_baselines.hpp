@@ -33,12 +33,12 @@
 // Thread safety: every object keeps per-stream state; use one per stream.
 #pragma once
 
-#include <posegraft/math.hpp>
-#include <posegraft/limit_table.hpp>
-#include <posegraft/pose.hpp>
-#include <posegraft/pose_database.hpp>
-#include <posegraft/replacement_solver.hpp>
-#include <posegraft/skeleton.hpp>
+#include <posegraft/core/math.hpp>
+#include <posegraft/runtime/limit_table.hpp>
+#include <posegraft/core/pose.hpp>
+#include <posegraft/setup/pose_database.hpp>
+#include <posegraft/runtime/replacement_solver.hpp>
+#include <posegraft/core/skeleton.hpp>
 
 #include <glm/glm.hpp>
 

@@ -1,7 +1,7 @@
 // examples/support/kinect_input.hpp -- a Kinect v2 recording (positions + tracking
-// states, io/kinect2_csv.hpp) turned into Frames of the kinect_v2 layout: camera
+// states, setup/io/kinect2_csv.hpp) turned into Frames of the kinect_v2 layout: camera
 // space -> body frame, the person's proportions fitted from the tracked frames, and
-// local rotations from the positions (adapters/positions_to_rotations.hpp). Shared by
+// local rotations from the positions (runtime/adapters/positions_to_rotations.hpp). Shared by
 // posegraft-repair --input-format kinect2-csv and the evaluation. Examples only.
 #pragma once
 

@@ -3,8 +3,8 @@
 // and the evaluation). Not part of the library: examples only.
 #pragma once
 
-#include <posegraft/io/html_player.hpp>
-#include <posegraft/pipeline.hpp>
+#include <posegraft/runtime/pipeline.hpp>
+#include <posegraft/tools/html_player.hpp>
 
 #include <limits>
 #include <string>

@@ -2,9 +2,9 @@
 // (stick figures, line plots). Not part of the library: examples only.
 #pragma once
 
-#include <posegraft/io/text_file.hpp>
-#include <posegraft/pose.hpp>
-#include <posegraft/skeleton.hpp>
+#include <posegraft/core/pose.hpp>
+#include <posegraft/core/skeleton.hpp>
+#include <posegraft/setup/io/text_file.hpp>
 
 #include <cmath>
 #include <cstdio>

@@ -62,7 +62,7 @@ template <class Components>
 class PipelineModel;
 template <class Components>
 class Pipeline;
-namespace eval {  // tools (posegraft/tools.hpp, eval/fault_injector.hpp)
+namespace eval {  // tools (posegraft/tools.hpp, tools/fault_injector.hpp)
 enum class FaultType : std::uint8_t;
 struct FaultEvent;
 struct FaultConfig;

@@ -6,7 +6,7 @@
 
 #include "posegraft/posegraft.hpp"
 
-#include "posegraft/eval/fault_injector.hpp"
-#include "posegraft/eval/metrics.hpp"
-#include "posegraft/io/html_player.hpp"
-#include "posegraft/io/states_csv.hpp"
+#include "posegraft/tools/fault_injector.hpp"
+#include "posegraft/tools/html_player.hpp"
+#include "posegraft/tools/metrics.hpp"
+#include "posegraft/tools/states_csv.hpp"

@@ -1,5 +1,5 @@
 # The HTML player in a real browser: headless Chromium opens pages written by
-# io/html_player.hpp and the test reads back the DOM and screenshots. Without a
+# tools/html_player.hpp and the test reads back the DOM and screenshots. Without a
 # Chromium the test exits 77 and ctest reports it as skipped; CI installs Debian's
 # chromium (apt-get install -y chromium).
 add_executable(posegraft-test-browser-player test_browser_player.cpp)

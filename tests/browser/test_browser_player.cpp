@@ -12,9 +12,9 @@
 #define CATCH_CONFIG_RUNNER
 #include <catch2/catch.hpp>
 
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/io/html_player.hpp>
-#include <posegraft/motion.hpp>
+#include <posegraft/core/motion.hpp>
+#include <posegraft/setup/io/bvh.hpp>
+#include <posegraft/tools/html_player.hpp>
 
 #include "png_reader.hpp"
 

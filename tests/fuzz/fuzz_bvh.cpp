@@ -9,7 +9,7 @@
 // Rejected input: posegraft::Error naming the input.
 #include "fuzz_support.hpp"
 
-#include <posegraft/io/bvh.hpp>
+#include <posegraft/setup/io/bvh.hpp>
 
 using namespace posegraft;
 

@@ -9,7 +9,7 @@
 // Rejected input: posegraft::Error naming the input.
 #include "fuzz_support.hpp"
 
-#include <posegraft/io/kinect2_csv.hpp>
+#include <posegraft/setup/io/kinect2_csv.hpp>
 
 #include <charconv>
 #include <vector>

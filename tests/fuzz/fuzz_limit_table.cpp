@@ -11,8 +11,8 @@
 // Rejected input: posegraft::Error naming the input.
 #include "fuzz_support.hpp"
 
-#include <posegraft/math.hpp>
-#include <posegraft/limit_table.hpp>
+#include <posegraft/core/math.hpp>
+#include <posegraft/runtime/limit_table.hpp>
 
 #include <vector>
 

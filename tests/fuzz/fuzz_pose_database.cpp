@@ -15,8 +15,8 @@
 // Rejected input: posegraft::Error naming the file.
 #include "fuzz_support.hpp"
 
-#include <posegraft/pose_database.hpp>
-#include <posegraft/replacement_solver.hpp>
+#include <posegraft/runtime/replacement_solver.hpp>
+#include <posegraft/setup/pose_database.hpp>
 
 #include <cstdio>
 #include <filesystem>

@@ -8,8 +8,8 @@
 // Rejected input: posegraft::Error naming the input.
 #include "fuzz_support.hpp"
 
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/rig_map.hpp>
+#include <posegraft/setup/io/bvh.hpp>
+#include <posegraft/setup/rig_map.hpp>
 
 using namespace posegraft;
 

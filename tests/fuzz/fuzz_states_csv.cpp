@@ -9,7 +9,7 @@
 // Rejected input: posegraft::Error naming the input.
 #include "fuzz_support.hpp"
 
-#include <posegraft/io/states_csv.hpp>
+#include <posegraft/tools/states_csv.hpp>
 
 #include <vector>
 

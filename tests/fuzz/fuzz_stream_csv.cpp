@@ -8,7 +8,7 @@
 // Rejected input: posegraft::Error naming the input.
 #include "fuzz_support.hpp"
 
-#include <posegraft/io/stream_csv.hpp>
+#include <posegraft/setup/io/stream_csv.hpp>
 
 #include <vector>
 

@@ -16,10 +16,10 @@
 //     not empty and names the input (the file name given to the reader).
 #pragma once
 
+#include <posegraft/core/layouts.hpp>
+#include <posegraft/core/skeleton.hpp>
 #include <posegraft/error.hpp>
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/layouts.hpp>
-#include <posegraft/skeleton.hpp>
+#include <posegraft/setup/io/bvh.hpp>
 
 #include <glm/glm.hpp>
 #include <glm/gtc/quaternion.hpp>

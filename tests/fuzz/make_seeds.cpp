@@ -8,14 +8,14 @@
 //   build/bin/posegraft-fuzz-make-seeds tests/fuzz/corpus
 //
 // Run it again when a format changes (e.g. the cache format version), then commit.
-#include <posegraft/io/bvh.hpp>
-#include <posegraft/io/stream_csv.hpp>
-#include <posegraft/io/text_file.hpp>
-#include <posegraft/layouts.hpp>
-#include <posegraft/limit_table.hpp>
-#include <posegraft/motion.hpp>
-#include <posegraft/pose_database.hpp>
-#include <posegraft/rig_map.hpp>
+#include <posegraft/core/layouts.hpp>
+#include <posegraft/core/motion.hpp>
+#include <posegraft/runtime/limit_table.hpp>
+#include <posegraft/setup/io/bvh.hpp>
+#include <posegraft/setup/io/stream_csv.hpp>
+#include <posegraft/setup/io/text_file.hpp>
+#include <posegraft/setup/pose_database.hpp>
+#include <posegraft/setup/rig_map.hpp>
 
 #include <cstdio>
 #include <cstring>

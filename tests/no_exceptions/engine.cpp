@@ -2,8 +2,8 @@
 // it names posegraft's types through fwd.hpp and uses math.hpp, and reaches the
 // pipeline through functions of setup.cpp, which is compiled with exceptions.
 #include <posegraft/config.hpp>
+#include <posegraft/core/math.hpp>
 #include <posegraft/fwd.hpp>
-#include <posegraft/math.hpp>
 
 #if defined(__cpp_exceptions) || defined(__EXCEPTIONS)
 #error "engine.cpp must be compiled with -fno-exceptions (tests/CMakeLists.txt)"

@@ -14,7 +14,7 @@
 // pipeline reset between runs; the outputs are those of the last run). --offline: the
 // rotations then come from OfflineRepair over the last run (posegraft-repair --offline).
 #include <posegraft/posegraft.hpp>
-#include <posegraft/io/states_csv.hpp>
+#include <posegraft/tools/states_csv.hpp>
 
 #include "support/database_setup.hpp"
 #include "support/kinect_input.hpp"

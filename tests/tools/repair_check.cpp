@@ -11,9 +11,9 @@
 // --check: exit 1 unless the repair beats the raw input on the faulty frames and changes the
 // clean frames by at most 1 mm on average.
 #include <posegraft/posegraft.hpp>
-#include <posegraft/eval/fault_injector.hpp>
-#include <posegraft/eval/metrics.hpp>
-#include <posegraft/io/bvh.hpp>
+#include <posegraft/tools/fault_injector.hpp>
+#include <posegraft/tools/metrics.hpp>
+#include <posegraft/setup/io/bvh.hpp>
 
 #include <cstdio>
 #include <cstdlib>

@@ -22,7 +22,7 @@
 //     io::clean_up_temp_files_on_signals() once so that SIGINT, SIGTERM and SIGHUP
 //     remove them before the process dies.
 //
-// Not part of the public API: include posegraft/io/text_file.hpp.
+// Not part of the public API: include posegraft/setup/io/text_file.hpp.
 // Thread safety: distinct AtomicFile objects may be used concurrently.
 #pragma once
 

@@ -1,5 +1,5 @@
-// posegraft/detail/math.hpp -- moved to posegraft/math.hpp (users name posegraft::math);
+// posegraft/detail/math.hpp -- moved to posegraft/core/math.hpp (users name posegraft::math);
 // this forwarding header keeps the old include path working.
 #pragma once
 
-#include "posegraft/math.hpp"
+#include "posegraft/core/math.hpp"

@@ -1,5 +1,5 @@
-// posegraft/detail/search_flann.hpp -- moved to posegraft/search_flann.hpp (users name its search policies);
+// posegraft/detail/search_flann.hpp -- moved to posegraft/runtime/search_flann.hpp (users name its search policies);
 // this forwarding header keeps the old include path working.
 #pragma once
 
-#include "posegraft/search_flann.hpp"
+#include "posegraft/runtime/search_flann.hpp"

@@ -1,6 +1,6 @@
 // A consumer tool: posegraft::tools (posegraft/tools.hpp) and the optional
 // FLANN-backed search (posegraft::flann), which must link without extra flags.
-#include <posegraft/search_flann.hpp>
+#include <posegraft/runtime/search_flann.hpp>
 #include <posegraft/tools.hpp>
 
 #include <cstdio>
