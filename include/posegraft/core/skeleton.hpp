@@ -19,6 +19,7 @@
 #include <glm/glm.hpp>
 
 #include <cmath>
+#include <cstring>
 #include <string>
 #include <unordered_map>
 #include <utility>
@@ -83,6 +84,9 @@ class Skeleton {
   std::vector<std::vector<int>> children_;
   std::unordered_map<std::string, int> by_name_;
 };
+
+/// True for CMU-style joints that carry no captured data (fingers, thumbs, eyes).
+bool is_dataless_joint_name(const std::string& name) noexcept;
 
 // ---------------------------------------------------------------------------
 // Implementation
@@ -151,6 +155,22 @@ inline glm::vec3 Skeleton::rest_position(int j) const noexcept {
   glm::vec3 p(0.f);
   for (int k = j; k >= 0; k = parent(k)) p += offset(k);
   return p;
+}
+
+inline bool is_dataless_joint_name(const std::string& n) noexcept {
+  if (n == "leftEye" || n == "rightEye") return true;
+  if (n.size() < 3 || (n[0] != 'l' && n[0] != 'r')) return false;
+  static const char* const kFingers[] = {"Thumb", "Index", "Mid", "Ring", "Pinky"};
+  for (const char* f : kFingers) {
+    const std::size_t len = std::strlen(f);
+    if (n.compare(1, len, f) == 0) {
+      if (n.size() == 1 + len) return true;
+      bool digits = true;
+      for (std::size_t i = 1 + len; i < n.size(); ++i) digits = digits && n[i] >= '0' && n[i] <= '9';
+      if (digits) return true;
+    }
+  }
+  return false;
 }
 
 }  // namespace posegraft

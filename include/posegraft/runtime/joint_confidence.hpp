@@ -75,7 +75,6 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
-#include <cstring>
 #include <string>
 #include <type_traits>
 #include <utility>
@@ -309,9 +308,6 @@ struct ConfidenceConfig {
     evaluate.fill(true);
   }
 };
-
-/// True for CMU-style joints that carry no captured data (fingers, thumbs, eyes).
-bool is_dataless_joint_name(const std::string& name) noexcept;
 
 namespace detail_confidence {
 /// The recent frames' rotations and velocities per joint, newest last: the continuity
@@ -551,22 +547,6 @@ inline const char* to_string(Cue c) noexcept {
     case Cue::hierarchy: return "hierarchy";
   }
   return "none";
-}
-
-inline bool is_dataless_joint_name(const std::string& n) noexcept {
-  if (n == "leftEye" || n == "rightEye") return true;
-  if (n.size() < 3 || (n[0] != 'l' && n[0] != 'r')) return false;
-  static const char* const kFingers[] = {"Thumb", "Index", "Mid", "Ring", "Pinky"};
-  for (const char* f : kFingers) {
-    const std::size_t len = std::strlen(f);
-    if (n.compare(1, len, f) == 0) {
-      if (n.size() == 1 + len) return true;
-      bool digits = true;
-      for (std::size_t i = 1 + len; i < n.size(); ++i) digits = digits && n[i] >= '0' && n[i] <= '9';
-      if (digits) return true;
-    }
-  }
-  return false;
 }
 
 namespace detail_confidence {

@@ -23,7 +23,6 @@
 #include "posegraft/core/math.hpp"
 #include "posegraft/core/pose.hpp"
 #include "posegraft/core/skeleton.hpp"
-#include "posegraft/runtime/joint_confidence.hpp"
 #include "posegraft/runtime/limit_table.hpp"
 
 #include <glm/glm.hpp>

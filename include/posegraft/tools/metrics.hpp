@@ -10,7 +10,6 @@
 
 #include "posegraft/core/pose.hpp"
 #include "posegraft/core/skeleton.hpp"
-#include "posegraft/runtime/joint_confidence.hpp"
 
 #include <glm/glm.hpp>
 
