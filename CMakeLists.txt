@@ -55,8 +55,11 @@ endif()
 add_library(posegraft INTERFACE)
 add_library(posegraft::posegraft ALIAS posegraft)
 target_compile_features(posegraft INTERFACE cxx_std_17)
+# compat/: the header paths of before 0.2 (posegraft/pipeline.hpp, posegraft/io/bvh.hpp, ...),
+# each a forwarder to its header in include/ until 1.0. Installed into the same directory.
 target_include_directories(posegraft INTERFACE
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/compat>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(posegraft INTERFACE glm::glm)
 
@@ -71,7 +74,7 @@ target_link_libraries(posegraft_tools INTERFACE posegraft)
 # --- install + find_package(posegraft) -------------------------------------------
 if(POSEGRAFT_INSTALL)
   set(POSEGRAFT_CMAKE_DIR ${CMAKE_INSTALL_DATADIR}/cmake/posegraft)
-  install(DIRECTORY include/posegraft DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(DIRECTORY include/posegraft compat/posegraft DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
   install(TARGETS posegraft posegraft_tools EXPORT posegraft-targets)
   install(EXPORT posegraft-targets NAMESPACE posegraft:: DESTINATION ${POSEGRAFT_CMAKE_DIR})
   file(CONFIGURE OUTPUT ${PROJECT_BINARY_DIR}/posegraft-config.cmake CONTENT [=[

@@ -93,17 +93,20 @@ if(TARGET posegraft-test-repair_cli)
 endif()
 
 # --- header hygiene --------------------------------------------------------------
-# (1) every public header compiles alone in its own translation unit;
+# (1) every public header, and every forwarder of an old path (compat/), compiles alone
+#     in its own translation unit;
 # (2) two translation units that include the umbrella header link into one
 #     program (a missing `inline` is a multiple-definition link error).
-file(GLOB_RECURSE POSEGRAFT_PUBLIC_HEADERS CONFIGURE_DEPENDS
-  RELATIVE ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/include/posegraft/*.hpp)
 set(hygiene_sources)
-foreach(header IN LISTS POSEGRAFT_PUBLIC_HEADERS)
-  string(MAKE_C_IDENTIFIER ${header} id)
-  set(tu ${CMAKE_CURRENT_BINARY_DIR}/hygiene/${id}.cpp)
-  file(CONFIGURE OUTPUT ${tu} CONTENT "#include <${header}>\n#include <${header}>\n")
-  list(APPEND hygiene_sources ${tu})
+foreach(root include compat)
+  file(GLOB_RECURSE headers CONFIGURE_DEPENDS
+    RELATIVE ${PROJECT_SOURCE_DIR}/${root} ${PROJECT_SOURCE_DIR}/${root}/posegraft/*.hpp)
+  foreach(header IN LISTS headers)
+    string(MAKE_C_IDENTIFIER ${root}/${header} id)
+    set(tu ${CMAKE_CURRENT_BINARY_DIR}/hygiene/${id}.cpp)
+    file(CONFIGURE OUTPUT ${tu} CONTENT "#include <${header}>\n#include <${header}>\n")
+    list(APPEND hygiene_sources ${tu})
+  endforeach()
 endforeach()
 add_library(posegraft_header_hygiene OBJECT ${hygiene_sources})
 target_link_libraries(posegraft_header_hygiene PRIVATE posegraft::tools posegraft::flann)
@@ -113,6 +116,13 @@ add_executable(posegraft-test-odr odr/odr_a.cpp odr/odr_b.cpp $<TARGET_OBJECTS:p
 target_link_libraries(posegraft-test-odr PRIVATE posegraft::tools posegraft::flann)
 target_compile_options(posegraft-test-odr PRIVATE ${POSEGRAFT_TEST_WARNINGS})
 add_test(NAME header_hygiene_odr COMMAND posegraft-test-odr)
+
+# --- the header paths of before 0.2 (compat/, forwarding until 1.0) --------------------
+# One translation unit includes every old path and names one thing from each.
+add_executable(posegraft-test-compat_old_paths compat/old_paths.cpp)
+target_link_libraries(posegraft-test-compat_old_paths PRIVATE posegraft::tools posegraft::flann)
+target_compile_options(posegraft-test-compat_old_paths PRIVATE ${POSEGRAFT_TEST_WARNINGS})
+add_test(NAME compat_old_paths COMMAND posegraft-test-compat_old_paths)
 
 # --- -fno-exceptions (config.hpp, "Exceptions") ---------------------------------------
 # An engine translation unit built without exceptions beside the one that sets posegraft

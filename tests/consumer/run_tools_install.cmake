@@ -8,8 +8,12 @@ execute_process(COMMAND ${CMAKE_COMMAND} --install ${BUILD_DIR} --prefix ${prefi
 if(NOT rc EQUAL 0)
   message(FATAL_ERROR "cmake --install failed (${rc}):\n${err}")
 endif()
-if(NOT EXISTS ${prefix}/include/posegraft/posegraft.hpp)
+if(NOT EXISTS ${prefix}/include/posegraft/posegraft.hpp OR NOT EXISTS ${prefix}/include/posegraft/runtime/pipeline.hpp)
   message(FATAL_ERROR "the headers were not installed")
+endif()
+# The paths of before 0.2 forward from compat/ until 1.0, installed beside the headers.
+if(NOT EXISTS ${prefix}/include/posegraft/pipeline.hpp OR NOT EXISTS ${prefix}/include/posegraft/io/bvh.hpp)
+  message(FATAL_ERROR "the forwarding headers of the old paths (compat/) were not installed")
 endif()
 foreach(tool posegraft-repair posegraft-eval)
   set(exe ${prefix}/bin/${tool})

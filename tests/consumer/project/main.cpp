@@ -1,6 +1,10 @@
 // A consumer program, as an engine uses posegraft: the umbrella header, linked
-// against posegraft::posegraft alone (GLM, no FLANN, no tools).
+// against posegraft::posegraft alone (GLM, no FLANN, no tools). It also names one
+// header by its folder (core/) and one by its path of before 0.2, which forwards
+// from compat/ until 1.0: both must be installed.
 #include <posegraft/posegraft.hpp>
+#include <posegraft/core/pose.hpp>
+#include <posegraft/layouts.hpp>  // old path: posegraft/core/layouts.hpp
 
 #include <cstdio>
 #include <type_traits>

@@ -1,0 +1,3 @@
+// posegraft/io/kinect2_csv.hpp -- moved to posegraft/setup/io/kinect2_csv.hpp in 0.2; this path forwards until 1.0.
+#pragma once
+#include "posegraft/setup/io/kinect2_csv.hpp"
