@@ -24,7 +24,7 @@ include(CMakePackageConfigHelpers)
 
 # --- dependencies (Debian: libglm-dev; optional libflann-dev, liblz4-dev) ----------
 find_package(glm CONFIG REQUIRED)
-# FLANN is optional: only detail/search_flann.hpp (the FLANN-backed search policies the
+# FLANN is optional: only runtime/search_flann.hpp (the FLANN-backed search policies the
 # benchmarks compare) uses it, and nothing the umbrella header includes does. Its C++ API
 # is header-only, but its serialisation code calls LZ4 and Debian's flann config does not
 # say so. posegraft::flann carries FLANN's include directory and the LZ4 link dependency;
@@ -55,8 +55,11 @@ endif()
 add_library(posegraft INTERFACE)
 add_library(posegraft::posegraft ALIAS posegraft)
 target_compile_features(posegraft INTERFACE cxx_std_17)
+# compat/: the header paths of before 0.2 (posegraft/pipeline.hpp, posegraft/io/bvh.hpp, ...),
+# each a forwarder to its header in include/ until 1.0. Installed into the same directory.
 target_include_directories(posegraft INTERFACE
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/compat>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(posegraft INTERFACE glm::glm)
 
@@ -71,7 +74,7 @@ target_link_libraries(posegraft_tools INTERFACE posegraft)
 # --- install + find_package(posegraft) -------------------------------------------
 if(POSEGRAFT_INSTALL)
   set(POSEGRAFT_CMAKE_DIR ${CMAKE_INSTALL_DATADIR}/cmake/posegraft)
-  install(DIRECTORY include/posegraft DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(DIRECTORY include/posegraft compat/posegraft DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
   install(TARGETS posegraft posegraft_tools EXPORT posegraft-targets)
   install(EXPORT posegraft-targets NAMESPACE posegraft:: DESTINATION ${POSEGRAFT_CMAKE_DIR})
   file(CONFIGURE OUTPUT ${PROJECT_BINARY_DIR}/posegraft-config.cmake CONTENT [=[
@@ -79,7 +82,7 @@ if(POSEGRAFT_INSTALL)
 include(CMakeFindDependencyMacro)
 find_dependency(glm CONFIG)
 include("${CMAKE_CURRENT_LIST_DIR}/posegraft-targets.cmake")
-# Optional: posegraft::flann, for posegraft/detail/search_flann.hpp (FLANN + LZ4).
+# Optional: posegraft::flann, for posegraft/runtime/search_flann.hpp (FLANN + LZ4).
 @POSEGRAFT_FLANN_BLOCK@
 ]=] @ONLY)
   write_basic_package_version_file(${PROJECT_BINARY_DIR}/posegraft-config-version.cmake
