@@ -437,22 +437,33 @@ int run(const Options& o) {
   Frame frame(skeleton.joint_count());
   posegraft_examples::RunRecord record;
   // A converted file's leading T-pose and blend (conversion_frames) are no motion of the
-  // person: they pass through unchanged, every joint labelled missing (nothing of the
-  // person was measured), and never reach the pipeline, whose stream starts after them.
+  // person: they pass through unchanged and never reach the pipeline, whose stream starts
+  // after them. Their labels are the input's own states (tracked: confident, inferred:
+  // low, missing: missing): the output is the input there, judged by nothing else.
   const auto passed = static_cast<std::size_t>(conversion_frames(rig_motion));
   OfflineRepair offline(skeleton.joint_count());  // --offline: the live repair, then both sides
   PipelineOutput through;
   through.labels.joint_count = skeleton.joint_count();
-  through.labels.label.fill(Label::missing);
   through.replaced.fill(false);
   through.replacement_weight.fill(0.f);
+  auto given_label = [&](std::size_t f, int j) {
+    const auto ju = static_cast<std::size_t>(j);
+    JointState state = kinect ? sensor.frames[f].state[ju] : JointState::tracked;
+    if (!states.empty() && states[f][ju] != JointState::tracked) state = states[f][ju];
+    return state == JointState::missing ? Label::missing : state == JointState::inferred ? Label::low : Label::confident;
+  };
   for (std::size_t f = 0; f < passed; ++f) {
     frame.time_s = static_cast<double>(f) * motion.frame_time_s;
     frame.pose = motion.frames[f];
     through.pose = motion.frames[f];
+    for (int j = 0; j < skeleton.joint_count(); ++j) {
+      through.labels.label[static_cast<std::size_t>(j)] = given_label(f, j);
+      through.labels.decided_by[static_cast<std::size_t>(j)] = given_label(f, j) == Label::confident ? Cue::none : Cue::sensor;
+    }
     if (!o.html.empty()) record.add(frame, through);
     repaired.frames.push_back(rig_motion.frames[f]);
-    labels[f].fill(to_string(Label::missing));
+    for (int j = 0; j < repaired.skeleton.joint_count(); ++j)  // a rig joint speaks with its layout joint's label
+      labels[f][static_cast<std::size_t>(j)] = to_string(given_label(f, adapter ? adapter->representative(j) : j));
   }
   // A repaired pose of the layout as frame f of the output: the input's root translation,
   // and back onto the input's rig, whose joints turn as the layout's did.

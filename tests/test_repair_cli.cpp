@@ -207,14 +207,17 @@ TEST_CASE("posegraft-repair writes the repaired motion and the labels", "[cli]")
   CHECK_THAT(page, !Catch::Contains("http://") && !Catch::Contains("https://"));
 }
 
-TEST_CASE("posegraft-repair: a clean clip comes out as it went in; its T-pose and blend pass through labelled missing", "[cli]") {
+TEST_CASE("posegraft-repair: a clean clip comes out as it went in; its T-pose and blend pass through with the input's states", "[cli]") {
   // 07_01 at its own 120 fps, no fault: the conversion's T-pose and blend (frames 0-4) are
   // passed through and kept out of the stream and the database; the motion after them is
   // left as measured (before: 27 mm off over the first second, the pipeline taking the
-  // T-pose for motion).
+  // T-pose for motion). Their labels are the input's states (no row: tracked, confident):
+  // before, every joint there was labelled missing, a flag on frames nothing had judged.
   Workspace w;
-  const fs::path out = w.dir / "out.bvh", labels = w.dir / "labels.csv";
-  const Run r = w.run(w.base() + " --output \"" + out.string() + "\" --labels \"" + labels.string() + "\"");
+  const fs::path out = w.dir / "out.bvh", labels = w.dir / "labels.csv", states = w.dir / "states.csv";
+  w.write(states, "frame,joint,state\n2,lShin,missing\n3,rHand,inferred\n");
+  const Run r = w.run(w.base() + " --output \"" + out.string() + "\" --labels \"" + labels.string() + "\" --states \"" +
+                      states.string() + "\"");
   INFO(r.err << r.out);
   REQUIRE(r.exit_code == 0);
   CHECK_THAT(r.out, Catch::Contains("leading conversion frames (T-pose and blend) passed through unrepaired 5"));
@@ -232,8 +235,13 @@ TEST_CASE("posegraft-repair: a clean clip comes out as it went in; its T-pose an
   while (std::getline(lines, line)) {
     const int frame = std::stoi(line.substr(0, line.find(',')));
     const std::string label = line.substr(line.rfind(',') + 1);
-    if (frame < 5) CHECK(label == "missing");
+    if (frame >= 5) continue;
+    INFO(line);
+    const bool given_missing = line == "2,lShin,missing", given_inferred = line == "3,rHand,low";
+    CHECK((label == "confident" || given_missing || given_inferred));
   }
+  const std::string text = slurp(labels);
+  CHECK_THAT(text, Catch::Contains("\n2,lShin,missing\n") && Catch::Contains("\n3,rHand,low\n") && Catch::Contains("\n4,lShin,confident\n"));
 }
 
 TEST_CASE("posegraft-repair --search-work-limit cuts the search and the summary says how often", "[cli]") {
