@@ -73,8 +73,10 @@ void check_flagged(const Skeleton& s, const ConfidenceLabels& l, int joint, Cue 
   for (int k = 0; k < s.joint_count(); ++k)
     if (is_descendant(s, k, joint)) {
       INFO("child " << s.joint_name(k));
-      CHECK(l.label[static_cast<std::size_t>(k)] == Label::low);
-      CHECK(l.decided_by[static_cast<std::size_t>(k)] != Cue::none);
+      // a joint without data (a CMU finger) is not judged: the hierarchy leaves its label
+      const Label expected = l.evaluated[static_cast<std::size_t>(k)] ? Label::low : Label::confident;
+      CHECK(l.label[static_cast<std::size_t>(k)] == expected);
+      CHECK((l.decided_by[static_cast<std::size_t>(k)] != Cue::none) == l.evaluated[static_cast<std::size_t>(k)]);
     }
 }
 
@@ -335,10 +337,17 @@ TEST_CASE("Hierarchy and the sensor: missing stays missing, its children are low
         CHECK(out[t].decided_by[static_cast<std::size_t>(joint)] == Cue::sensor);
         for (int k = 0; k < s.joint_count(); ++k)
           if (is_descendant(s, k, joint)) {
-            CHECK(out[t].label[static_cast<std::size_t>(k)] == Label::low);
-            CHECK(out[t].decided_by[static_cast<std::size_t>(k)] == Cue::hierarchy);
+            INFO(s.joint_name(k));
+            const bool judged = jc.evaluated(k);
+            CHECK(out[t].label[static_cast<std::size_t>(k)] == (judged ? Label::low : Label::confident));
+            CHECK(out[t].decided_by[static_cast<std::size_t>(k)] == (judged ? Cue::hierarchy : Cue::none));
           }
       }
+      // the CMU rig's fingers have no data: the rule passes them by (before, every finger of
+      // an arm was labelled low with it, 10 flags on joints nothing measured)
+      int unjudged = 0;
+      for (int k = 0; k < s.joint_count(); ++k) unjudged += is_descendant(s, k, joint) && !jc.evaluated(k);
+      if (s.joint_count() == cmu_skeleton().joint_count()) CHECK(unjudged == 10);
       // back after the gap: its history restarted, so the return is not a jump
       for (std::size_t t = 40; t < 60; ++t) CHECK(count_flagged(out[t]) == 0);
     }

@@ -440,6 +440,9 @@ TEST_CASE("posegraft-repair uses the sensor states and completes missing joints"
   for (int f = 100; f < 160; ++f) CHECK_THAT(text, Catch::Contains(std::to_string(f) + ",lForeArm,missing\n"));
   for (int f = 200; f < 210; ++f) CHECK_THAT(text, Catch::Contains(std::to_string(f) + ",rShin,low\n"));
   CHECK_THAT(text, Catch::Contains("130,lHand,low\n"));  // a child of a missing joint is low
+  // ... but not its fingers, which have no data: nothing measured there to doubt (they are
+  // still replaced with the hand)
+  CHECK_THAT(text, Catch::Contains("130,lThumb1,confident\n") && Catch::Contains("130,lPinky2,confident\n"));
   const io::BvhFile rep = io::read_bvh(out.string());
   const auto elbow = static_cast<std::size_t>(in.motion.skeleton.index_of("lForeArm"));
   // The missing elbow was completed from the database: valid, and not the (ignored) input value.

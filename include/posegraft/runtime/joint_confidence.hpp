@@ -106,6 +106,9 @@ struct ConfidenceLabels {
   std::array<float, kMaxJoints> sensor;
   /// False for joints without data (not evaluated; leave them out of statistics).
   std::array<bool, kMaxJoints> evaluated;
+  /// A joint that is not evaluated, below a low or missing one (the hierarchy rule passes it
+  /// by): its label stays, and a repair replaces it with its parent's limb.
+  std::array<bool, kMaxJoints> replaced_with_parent;
   /// True when the joint is low because its rotation oscillates (continuity's jitter
   /// test: fast velocity reversals) and nothing else holds it low: the measurement
   /// scatters around the motion instead of leaving it, so its low-passed value is an
@@ -136,6 +139,7 @@ struct ConfidenceLabels {
     interference.fill(0.f);
     sensor.fill(1.f);
     evaluated.fill(true);
+    replaced_with_parent.fill(false);
     noisy.fill(false);
     flipped.fill(false);
     abrupt.fill(false);
@@ -283,7 +287,8 @@ struct ConfidenceConfig {
   /// exit threshold before the joint is released, and the shortest continuity flag: no
   /// flicker. 0.1 s (3 frames at 30 fps).
   float release_s = 0.1f;
-  /// Children of a low or missing joint become low (the paper's rule 4).
+  /// Children of a low or missing joint become low (the paper's rule 4); joints that are not
+  /// evaluated (no data) keep their label, and the rule reaches the evaluated joints below them.
   bool propagate_to_children = true;
   /// Also propagate from the root joint (off: the root rotation is the body's heading).
   bool propagate_from_root = false;
@@ -1155,15 +1160,23 @@ void JointConfidence<Limits>::blame_contacts(int count, const ConfidenceLabels& 
 
 template <class Limits>
 void JointConfidence<Limits>::hierarchy_cue(ConfidenceLabels& out) const noexcept {
-  // one forward loop: parents come first
+  // one forward loop: parents come first. A joint that is not evaluated (no data: a CMU
+  // finger, an eye) is not labelled by it: nothing of it is measured to doubt, and it keeps
+  // its rotation either way; the rule passes through it to evaluated joints below.
   const ConfidenceConfig& c = config_;
+  std::array<bool, kMaxJoints>& under = out.replaced_with_parent;  // not evaluated, below an untrusted joint
+  under.fill(false);
   if (!c.propagate_to_children) return;
   for (int j = 1; j < skeleton_.joint_count(); ++j) {
     const auto ju = static_cast<std::size_t>(j);
     const int p = skeleton_.parent(j);
+    const auto pu = static_cast<std::size_t>(p);
     if (p == 0 && !c.propagate_from_root) continue;
     if (p != 0 && skeleton_.mirror(p) == p && !c.propagate_from_trunk) continue;
-    if (out.label[static_cast<std::size_t>(p)] != Label::confident && out.label[ju] == Label::confident) {
+    if (out.label[pu] == Label::confident && !under[pu]) continue;
+    if (!evaluated_[ju]) {
+      under[ju] = true;
+    } else if (out.label[ju] == Label::confident) {
       out.label[ju] = Label::low;
       out.decided_by[ju] = Cue::hierarchy;
     }

@@ -700,6 +700,7 @@ void Pipeline<Components>::label() noexcept {
   out_.labels.noisy.fill(false);  // a user Confidence type that does not set them: never noisy or flipped
   out_.labels.flipped.fill(false);
   out_.labels.abrupt.fill(false);
+  out_.labels.replaced_with_parent.fill(false);
   confidence_.evaluate(clean_, out_.labels);
 }
 
@@ -747,7 +748,8 @@ typename Pipeline<Components>::Needs Pipeline<Components>::choose_replaced() noe
   Needs needs;
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
-    const bool confident = flags_.valid[ju] && (out_.labels.label[ju] == Label::confident || flags_.trust_measured[ju]);
+    const bool confident = flags_.valid[ju] && !out_.labels.replaced_with_parent[ju] &&
+                           (out_.labels.label[ju] == Label::confident || flags_.trust_measured[ju]);
     if (confident && flags_.own[ju]) {  // a confident joint keeps its measurement
       flags_.own[ju] = flags_.smoothed_own[ju] = false;
       query_input_.local_rotations[ju] = clean_.pose.local_rotations[ju];
