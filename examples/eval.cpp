@@ -61,7 +61,7 @@ const char* const kUsage =
     "         [--subjects S1,S2,...] [--max-clip-seconds S] [--max-clips-per-subject N] [--no-kinect] [--faults-on DIR]\n"
     "         [--seed N] [--events-per-second R] [--faults TYPE[:WEIGHT],...] [--min-duration S] [--max-duration S]\n"
     "         [--gap S] [--lead-in S] [--jitter-deg D] [--hyperextension-deg MIN,MAX] [--twist-flip-deg MIN,MAX]\n"
-    "         [--corrupt-threshold-deg D] [--drop-frames P] [--rom-threshold-deg D] [--penetration-threshold-m M]\n"
+    "         [--twist-flip-global] [--corrupt-threshold-deg D] [--drop-frames P] [--rom-threshold-deg D] [--penetration-threshold-m M]\n"
     "         [--holt SMOOTHING,CORRECTION,PREDICTION,JITTER_M,MAX_DEVIATION_M] [--one-euro MINCUTOFF,BETA,DCUTOFF]\n"
     "         [--search-work-limit N] [--rate HZ] [--oracle-labels] [--trace CLIP] [--quiet] [--help] [--version]\n"
     "fault types: dropout inferred_wrong fold_into_body hyperextension left_right_swap jitter_burst twist_flip frozen\n";
@@ -199,7 +199,8 @@ Options parse_options(int argc, char** argv) {
       const std::vector<double> v = parse_numbers(a, value(), 2);
       o.faults.twist_flip_min_rad = deg(v[0]);
       o.faults.twist_flip_max_rad = deg(v[1]);
-    } else if (a == "--corrupt-threshold-deg") o.faults.corrupt_threshold_rad = deg(parse_number(a, value()));
+    } else if (a == "--twist-flip-global") o.faults.twist_flip_keeps_children = true;
+    else if (a == "--corrupt-threshold-deg") o.faults.corrupt_threshold_rad = deg(parse_number(a, value()));
     else if (a == "--drop-frames") o.faults.drop_frame_probability = parse_number(a, value());
     else if (a == "--rom-threshold-deg") o.rom_threshold_rad = deg(parse_number(a, value()));
     else if (a == "--penetration-threshold-m") o.penetration_threshold_m = static_cast<float>(parse_number(a, value()));
@@ -1472,7 +1473,9 @@ Report write_report(const Options& o, const Context& cx, const Results& r, const
      << Numbers::fmt(o.faults.jitter_amplitude_rad * kRadToDeg, 0) << " deg, hyperextension "
      << Numbers::fmt(o.faults.hyperextension_min_rad * kRadToDeg, 0) << "-" << Numbers::fmt(o.faults.hyperextension_max_rad * kRadToDeg, 0)
      << " deg, twist flips " << Numbers::fmt(o.faults.twist_flip_min_rad * kRadToDeg, 0) << "-"
-     << Numbers::fmt(o.faults.twist_flip_max_rad * kRadToDeg, 0) << " deg, dropped frames "
+     << Numbers::fmt(o.faults.twist_flip_max_rad * kRadToDeg, 0)
+     << (o.faults.twist_flip_keeps_children ? " deg (global: children turned back, joint centres kept)" : " deg")
+     << ", dropped frames "
      << Numbers::fmt(o.faults.drop_frame_probability, 3) << "; types:";
   for (int k = 0; k < kTypes; ++k)
     if (o.faults.enabled[static_cast<std::size_t>(k)]) md << " " << type_name(k) << "(" << Numbers::fmt(o.faults.weight[static_cast<std::size_t>(k)], 1) << ")";

@@ -202,6 +202,45 @@ TEST_CASE("Each fault model does what it says", "[faults]") {
   }
 }
 
+TEST_CASE("A global twist flip keeps every joint centre and marks the turned-back children", "[faults]") {
+  // twist_flip_keeps_children: the flipped bone's roll alone changes, as a tracker that
+  // solves rotations from positions reads it; the local flip (default) moves the limb below.
+  for (const Motion& m : test_motions()) {
+    const Skeleton& s = m.skeleton;
+    INFO(s.name());
+    eval::FaultConfig cfg = only(eval::FaultType::twist_flip);
+    cfg.twist_flip_keeps_children = true;
+    const eval::FaultedSequence global = eval::inject_faults(m, cfg, 7);
+    cfg.twist_flip_keeps_children = false;
+    const eval::FaultedSequence local = eval::inject_faults(m, cfg, 7);
+    REQUIRE(!global.events.empty());
+    REQUIRE(global.events.size() == local.events.size());
+    GlobalPose g, t;
+    double local_moved = 0.0;
+    int with_children = 0;
+    for (std::size_t e = 0; e < global.events.size(); ++e) {
+      const eval::FaultEvent& ev = global.events[e];
+      const int j = ev.joints.front();
+      CHECK(ev.joints.size() == 1 + s.children(j).size());
+      with_children += !s.children(j).empty();
+      for (int f = ev.first_frame; f < ev.first_frame + ev.frame_count; ++f) {
+        const auto fu = static_cast<std::size_t>(f);
+        forward_kinematics(s, m.frames[static_cast<std::size_t>(global.truth_frame[fu])], t);
+        forward_kinematics(s, global.frames[fu].pose, g);
+        for (int k = 0; k < s.joint_count(); ++k)
+          CHECK(glm::length(g.positions_m[static_cast<std::size_t>(k)] - t.positions_m[static_cast<std::size_t>(k)]) < 1e-4f);
+        for (int c : s.children(j)) CHECK(global.corrupted[fu][static_cast<std::size_t>(c)]);
+        CHECK(global.corrupted[fu][static_cast<std::size_t>(j)]);
+        forward_kinematics(s, local.frames[fu].pose, g);
+        for (int k = 0; k < s.joint_count(); ++k)
+          local_moved = std::max(local_moved, static_cast<double>(glm::length(g.positions_m[static_cast<std::size_t>(k)] - t.positions_m[static_cast<std::size_t>(k)])));
+      }
+    }
+    CHECK(with_children > 0);
+    CHECK(local_moved > 0.01);  // the local flip does move joint centres (a limb below turns)
+  }
+}
+
 TEST_CASE("Dropped frames leave real gaps in the time stamps", "[faults]") {
   const Motion m = cmu_walk();
   eval::FaultConfig cfg;

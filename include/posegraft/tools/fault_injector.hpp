@@ -27,7 +27,11 @@
 //                   body, partial occlusion): every frame a random rotation of 0.5-1 x
 //                   jitter_amplitude_rad is applied to each joint of the limb.
 //   twist_flip      a bone's roll, which position-based trackers cannot observe, flips:
-//                   150-180 degrees of twist about the bone axis of one limb joint.
+//                   150-180 degrees of twist about the bone axis of one limb joint. With
+//                   config.twist_flip_keeps_children its children turn back by the same
+//                   twist, so every joint centre stays where it was (the bone's global
+//                   orientation alone flips, as a tracker that solves rotations from
+//                   positions gets it).
 //   frozen          the tracker keeps re-sending a stale value for a limb it lost, still
 //                   marked tracked: the limb's local rotations hold their onset value.
 // Events are placed by a Poisson process (config.events_per_second), never overlap, and
@@ -105,6 +109,10 @@ struct FaultConfig {
   /// Twist flip angle, drawn in [min, max] (radians), random sign.
   float twist_flip_min_rad = 2.618f;       // 150 degrees
   float twist_flip_max_rad = math::kPi;
+  /// Twist flip: the flipped joint's children get the inverse twist in their local
+  /// rotations (their global orientations, and every joint centre, unchanged; they count
+  /// as corrupted). false: the flip is local and the limb below turns with it.
+  bool twist_flip_keeps_children = false;
   /// Ground truth: a joint-frame deviating from the truth by more than this is corrupted.
   float corrupt_threshold_rad = 0.1745f;   // 10 degrees
   /// Probability that a sensor frame is dropped (never in an event's first frame).
@@ -367,12 +375,20 @@ inline FaultedSequence inject_faults(const Motion& truth, const FaultConfig& cfg
         const int j = limb.chain[static_cast<std::size_t>(rng.index(static_cast<int>(limb.chain.size())))];
         const float angle = static_cast<float>(rng.uniform(cfg.twist_flip_min_rad, cfg.twist_flip_max_rad)) * (rng.uniform() < 0.5 ? -1.f : 1.f);
         const glm::vec3 axis = limits.limit(j).axis;
+        const glm::quat twist = math::from_axis_angle(axis, angle);
+        const std::vector<int> children = cfg.twist_flip_keeps_children ? s.children(j) : std::vector<int>{};
         for (int f = first; f < first + count; ++f) {
           const auto fu = static_cast<std::size_t>(f), ju = static_cast<std::size_t>(j);
-          poses[fu].local_rotations[ju] = math::normalize_or_identity(poses[fu].local_rotations[ju] * math::from_axis_angle(axis, angle));
+          poses[fu].local_rotations[ju] = math::normalize_or_identity(poses[fu].local_rotations[ju] * twist);
           touch(f, j);
+          for (int c : children) {
+            const auto cu = static_cast<std::size_t>(c);
+            poses[fu].local_rotations[cu] = math::normalize_or_identity(glm::conjugate(twist) * poses[fu].local_rotations[cu]);
+            touch(f, c);
+          }
         }
         ev.joints = {j};
+        ev.joints.insert(ev.joints.end(), children.begin(), children.end());
         break;
       }
     }
