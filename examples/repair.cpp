@@ -15,6 +15,7 @@
 #include "support/run_record.hpp"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -446,24 +447,36 @@ int run(const Options& o) {
   through.labels.joint_count = skeleton.joint_count();
   through.replaced.fill(false);
   through.replacement_weight.fill(0.f);
-  auto given_label = [&](std::size_t f, int j) {
-    const auto ju = static_cast<std::size_t>(j);
-    JointState state = kinect ? sensor.frames[f].state[ju] : JointState::tracked;
-    if (!states.empty() && states[f][ju] != JointState::tracked) state = states[f][ju];
-    return state == JointState::missing ? Label::missing : state == JointState::inferred ? Label::low : Label::confident;
+  // The input's states of frame f: the tracker's (a Kinect CSV) or tracked, with the
+  // STATES.csv rows on top (a row holds for its own frame only).
+  auto input_states = [&](std::size_t f, std::array<JointState, kMaxJoints>& state) {
+    if (kinect)
+      state = sensor.frames[f].state;
+    else
+      state.fill(JointState::tracked);
+    if (states.empty()) return;
+    for (int j = 0; j < skeleton.joint_count(); ++j) {
+      const auto ju = static_cast<std::size_t>(j);
+      if (states[f][ju] != JointState::tracked) state[ju] = states[f][ju];
+    }
   };
+  std::array<JointState, kMaxJoints> given{};
   for (std::size_t f = 0; f < passed; ++f) {
     frame.time_s = static_cast<double>(f) * motion.frame_time_s;
     frame.pose = motion.frames[f];
     through.pose = motion.frames[f];
+    input_states(f, given);
     for (int j = 0; j < skeleton.joint_count(); ++j) {
-      through.labels.label[static_cast<std::size_t>(j)] = given_label(f, j);
-      through.labels.decided_by[static_cast<std::size_t>(j)] = given_label(f, j) == Label::confident ? Cue::none : Cue::sensor;
+      const auto ju = static_cast<std::size_t>(j);
+      Label& label = through.labels.label[ju];
+      label = given[ju] == JointState::missing ? Label::missing : given[ju] == JointState::inferred ? Label::low : Label::confident;
+      through.labels.decided_by[ju] = label == Label::confident ? Cue::none : Cue::sensor;
     }
     if (!o.html.empty()) record.add(frame, through);
     repaired.frames.push_back(rig_motion.frames[f]);
     for (int j = 0; j < repaired.skeleton.joint_count(); ++j)  // a rig joint speaks with its layout joint's label
-      labels[f][static_cast<std::size_t>(j)] = to_string(given_label(f, adapter ? adapter->representative(j) : j));
+      labels[f][static_cast<std::size_t>(j)] =
+          to_string(through.labels.label[static_cast<std::size_t>(adapter ? adapter->representative(j) : j)]);
   }
   // A repaired pose of the layout as frame f of the output: the input's root translation,
   // and back onto the input's rig, whose joints turn as the layout's did.
@@ -481,14 +494,8 @@ int run(const Options& o) {
     } else {
       frame.time_s = static_cast<double>(f) * motion.frame_time_s;
       frame.pose = motion.frames[f];
-      frame.state.fill(JointState::tracked);  // STATES.csv rows hold for their own frame only
     }
-    if (!states.empty()) {
-      for (int j = 0; j < skeleton.joint_count(); ++j) {
-        const auto ju = static_cast<std::size_t>(j);
-        if (states[f][ju] != JointState::tracked) frame.state[ju] = states[f][ju];
-      }
-    }
+    input_states(f, frame.state);
     const auto t0 = std::chrono::steady_clock::now();
     const PipelineOutput& out = pipeline.process(frame);
     seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
