@@ -63,20 +63,27 @@ bool is_descendant(const Skeleton& s, int j, int a) {
   return false;
 }
 
-/// Checks that `joint` is low, decided by `cue`, at frame `t`, and every descendant is
-/// low by hierarchy (or by its own cue).
-void check_flagged(const Skeleton& s, const ConfidenceLabels& l, int joint, Cue cue) {
-  INFO(s.name() << " " << s.joint_name(joint) << ": " << to_string(l.label[static_cast<std::size_t>(joint)]) << " by "
-                << to_string(l.decided_by[static_cast<std::size_t>(joint)]));
-  CHECK(l.label[static_cast<std::size_t>(joint)] == Label::low);
-  CHECK(l.decided_by[static_cast<std::size_t>(joint)] == cue);
+/// Checks that `joint` is low, decided by `cue`, at frame `t`, and its descendants (here all
+/// moving cleanly): low (by hierarchy, or their own cue: an elbow in the chest) below a sensor report, interference or a shaking joint;
+/// below a joint low for its own rotation alone (a jump, flip or freeze, a range violation)
+/// confident, unless `rotation_cues_propagate` (ConfidenceConfig::propagate_from_rotation_cues).
+void check_flagged(const Skeleton& s, const ConfidenceLabels& l, int joint, Cue cue, bool rotation_cues_propagate = false) {
+  const auto ju = static_cast<std::size_t>(joint);
+  INFO(s.name() << " " << s.joint_name(joint) << ": " << to_string(l.label[ju]) << " by " << to_string(l.decided_by[ju]));
+  CHECK(l.label[ju] == Label::low);
+  CHECK(l.decided_by[ju] == cue);
+  const bool own_rotation = (cue == Cue::continuity && !l.noisy[ju]) || cue == Cue::range_of_motion;
+  const bool follow = !own_rotation || rotation_cues_propagate;
   for (int k = 0; k < s.joint_count(); ++k)
     if (is_descendant(s, k, joint)) {
+      const auto ku = static_cast<std::size_t>(k);
       INFO("child " << s.joint_name(k));
       // a joint without data (a CMU finger) is not judged: the hierarchy leaves its label
-      const Label expected = l.evaluated[static_cast<std::size_t>(k)] ? Label::low : Label::confident;
-      CHECK(l.label[static_cast<std::size_t>(k)] == expected);
-      CHECK((l.decided_by[static_cast<std::size_t>(k)] != Cue::none) == l.evaluated[static_cast<std::size_t>(k)]);
+      const bool flagged = follow && l.evaluated[ku];
+      CHECK(l.label[ku] == (flagged ? Label::low : Label::confident));
+      CHECK((l.decided_by[ku] != Cue::none) == flagged);  // by hierarchy, or by a cue of its own
+      // replaced with the parent: only a joint without data, under a parent the rule follows
+      CHECK(l.replaced_with_parent[ku] == (follow && !l.evaluated[ku]));
     }
 }
 
@@ -136,6 +143,11 @@ TEST_CASE("Continuity: a joint that jumps 90 degrees in one frame, and its mirro
         CHECK(count_flagged(out[29]) == 0);
         check_flagged(s, out[30], joint, Cue::continuity);
         CHECK(out[30].continuity[static_cast<std::size_t>(joint)] >= 1.f);
+        // the paper's rule 4 in full: the jump hands the limb below to the hierarchy
+        ConfidenceConfig paper;
+        paper.propagate_from_rotation_cues = true;
+        JointConfidence<> full(s, LimitTable::defaults_for(s), paper);
+        check_flagged(s, run(full, frames)[30], joint, Cue::continuity, true);
         const std::vector<ConfidenceLabels> mir = run(jc, mirrored(s, frames));
         CHECK(count_flagged(mir[29]) == 0);
         check_flagged(s, mir[30], s.mirror(joint), Cue::continuity);

@@ -39,7 +39,10 @@
 //                    rotation is the whole body's heading: a bad heading does not make the
 //                    limbs' local rotations wrong) and below the other trunk (midline)
 //                    joints when propagate_from_trunk is false (the default; same reason:
-//                    a misread spine joint leaves its children's local rotations right).
+//                    a misread spine joint leaves its children's local rotations right),
+//                    and below a joint low for its own rotation alone (a jump, flip or
+//                    freeze, a range violation) when propagate_from_rotation_cues is false
+//                    (the default: the children's local rotations have cues of their own).
 //                    No rule goes the other way (child -> parent), except the
 //                    interference blame climbing above.
 //
@@ -299,6 +302,13 @@ struct ConfidenceConfig {
   /// single flagged abdomen would hand the whole upper body to the database (measured
   /// on the sample CMU clips: most of the false replacements on clean motion).
   bool propagate_from_trunk = false;
+  /// Also propagate from a joint low for its own rotation alone: continuity without shaking
+  /// (a jump, a flip, a freeze) or range of motion. Off: those cues judge one local rotation,
+  /// and each child has the same cues for its own; on local-rotation input a child under such
+  /// a joint is most often right (docs/confidence.md, "Hierarchy"). Still propagated: below a
+  /// sensor report (a position tracker's bone ends there), interference (positions of the
+  /// whole chain: a swapped or folded limb), a shaking joint (tracker noise shakes its limb).
+  bool propagate_from_rotation_cues = false;
   /// Leave out joints whose names say they carry no data (CMU-style finger and eye joints:
   /// l/rThumb1.., Index, Mid, Ring, Pinky, leftEye, rightEye).
   bool exclude_dataless_by_name = true;
@@ -426,7 +436,12 @@ class JointConfidence {
   void blame_crossed_legs() noexcept;
   void blame_contacts(int count, const ConfidenceLabels& out) noexcept;
   /// Pass 3: a low parent makes its confident children low.
-  void hierarchy_cue(ConfidenceLabels& out) const noexcept;
+  void hierarchy_cue(ConfidenceLabels& out, double frame_dt) noexcept;
+  /// Joint j is low only for its own rotation: continuity without shaking, or range of motion.
+  static bool own_rotation_only(const ConfidenceLabels& out, std::size_t ju) noexcept {
+    return out.label[ju] == Label::low &&
+           ((out.decided_by[ju] == Cue::continuity && !out.noisy[ju]) || out.decided_by[ju] == Cue::range_of_motion);
+  }
   /// was_confident_ for the next frame's flip tests.
   void remember_trusted(const ConfidenceLabels& out) noexcept;
 
@@ -501,6 +516,7 @@ class JointConfidence {
   std::array<bool, kMaxJoints> frozen_active_{};    ///< the frozen rule fired in the previous frame
   std::array<bool, kMaxJoints> oscillating_{};      ///< the jitter test fired during this continuity run
   std::array<float, kMaxJoints> continuity_run_s_{};  ///< how long (s) the joint has been low by continuity
+  std::array<float, kMaxJoints> shaken_run_s_{};      ///< how long (s) the joint has been low under a shaking parent
   std::array<bool, kMaxJoints> resumed_{};          ///< this frame's step was a resumption
   std::array<float, kMaxJoints> calm_s_{};          ///< how long (s) the joint has moved consistently (re-acquisition)
   std::array<float, kMaxJoints> speed_{};           ///< this frame's baseline speed (rad/s; 0 when not judged)
@@ -644,6 +660,7 @@ void JointConfidence<Limits>::reset() noexcept {
   abrupt_.fill(false);
   sudden_.fill(false);
   continuity_run_s_.fill(0.f);
+  shaken_run_s_.fill(0.f);
   resumed_.fill(false);
   calm_s_.fill(0.f);
   ever_moved_.fill(false);
@@ -869,7 +886,7 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
   prev_time_s_ = frame.time_s;
   have_time_ = true;
   interference_cue(frame, t.frame_dt, out);  // pass 2: the body's capsules
-  hierarchy_cue(out);                        // pass 3: parents before children
+  hierarchy_cue(out, t.frame_dt);            // pass 3: parents before children
   remember_trusted(out);
 }
 
@@ -950,6 +967,7 @@ void JointConfidence<Limits>::forget(std::size_t ju) noexcept {
   oscillating_[ju] = false;
   abrupt_[ju] = false;
   continuity_run_s_[ju] = 0.f;
+  shaken_run_s_[ju] = 0.f;
   still_s_[ju] = 0.f;
   sensor_low_[ju] = false;
   calm_s_[ju] = 0.f;
@@ -1159,7 +1177,7 @@ void JointConfidence<Limits>::blame_contacts(int count, const ConfidenceLabels& 
 }
 
 template <class Limits>
-void JointConfidence<Limits>::hierarchy_cue(ConfidenceLabels& out) const noexcept {
+void JointConfidence<Limits>::hierarchy_cue(ConfidenceLabels& out, double frame_dt) noexcept {
   // one forward loop: parents come first. A joint that is not evaluated (no data: a CMU
   // finger, an eye) is not labelled by it: nothing of it is measured to doubt, and it keeps
   // its rotation either way; the rule passes through it to evaluated joints below.
@@ -1173,7 +1191,15 @@ void JointConfidence<Limits>::hierarchy_cue(ConfidenceLabels& out) const noexcep
     const auto pu = static_cast<std::size_t>(p);
     if (p == 0 && !c.propagate_from_root) continue;
     if (p != 0 && skeleton_.mirror(p) == p && !c.propagate_from_trunk) continue;
-    if (out.label[pu] == Label::confident && !under[pu]) continue;
+    // a parent turns noisy only after a few shaking frames, and may stop shaking before its
+    // flag ends: a label taken from a shaking parent lasts release_s, as every cue's (no flicker)
+    float& shaken = shaken_run_s_[ju];
+    const bool shaking = out.label[pu] == Label::low && out.decided_by[pu] == Cue::continuity && out.noisy[pu];
+    const bool held = shaken > 0.f && shaken < c.release_s - kTimeSlack;
+    shaken = (shaking || held) && out.label[ju] == Label::confident ? shaken + std::max(static_cast<float>(frame_dt), shaken > 0.f ? 0.f : kTimeSlack) : 0.f;
+    const bool below = (out.label[pu] != Label::confident || under[pu]) &&
+                       (c.propagate_from_rotation_cues || !own_rotation_only(out, pu));
+    if (!below && !held) continue;
     if (!evaluated_[ju]) {
       under[ju] = true;
     } else if (out.label[ju] == Label::confident) {
