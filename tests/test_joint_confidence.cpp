@@ -246,7 +246,7 @@ TEST_CASE("Range of motion, hyperextension only: a hinge folded past its flexion
   }
 }
 
-TEST_CASE("Range of motion behind the convention gate: brief faults fire, a stream's convention does not", "[confidence][range]") {
+TEST_CASE("Range of motion behind the convention gate: faults fire, a stream's convention does not", "[confidence][range]") {
   // The left elbow gated (range_of_motion_convention_gated), bend only, 30 fps. Three
   // streams of 150 frames (5 s): bent 40 degrees backwards (a) in frames 90-104 only,
   // (b) in frames 10-24 only (inside the first range_convention_wait_s = 2 s), (c) in
@@ -284,6 +284,31 @@ TEST_CASE("Range of motion behind the convention gate: brief faults fire, a stre
       CHECK(b[t].decided_by[eu] != Cue::range_of_motion);
       CHECK(all[t].range_of_motion[eu] == 0.f);
       CHECK(all[t].decided_by[eu] != Cue::range_of_motion);
+    }
+    // After the wait a fault never turns the test off, however long it is up to
+    // range_convention_late_s: (d) bent backwards in frames 90-149 (2 s, 40 % of the frames
+    // so far) and again in 170-185, 200 frames; both fire. (e) a convention that first shows
+    // after the wait (frames 90-399 of 400): judged until it has read out of range for
+    // range_convention_late_s (5 s = 150 frames, frames 90-239), then taken as the convention.
+    REQUIRE(c.range_convention_late_s == Approx(5.f));
+    const auto longer = [&](int frame_count, std::vector<std::pair<int, int>> windows) {
+      std::vector<Frame> frames = to_frames(synthetic_motion(s, frame_count));
+      for (const auto& [first, last] : windows)
+        for (int t = first; t <= last; ++t) frames[static_cast<std::size_t>(t)].pose.local_rotations[eu] = backwards;
+      return run(jc, frames);
+    };
+    const std::vector<ConfidenceLabels> d = longer(200, {{90, 149}, {170, 185}});
+    for (std::size_t t = 0; t < d.size(); ++t) {
+      INFO("frame " << t);
+      const bool bent = (t >= 90 && t <= 149) || (t >= 170 && t <= 185);
+      CHECK((d[t].range_of_motion[eu] > 0.f) == bent);
+      if (bent) CHECK(d[t].label[eu] == Label::low);
+    }
+    const std::vector<ConfidenceLabels> e = longer(400, {{90, 399}});
+    for (std::size_t t = 90; t < e.size(); ++t) {
+      INFO("frame " << t);
+      if (t <= 238) CHECK(e[t].range_of_motion[eu] > 0.f);
+      if (t >= 241) CHECK(e[t].range_of_motion[eu] == 0.f);
     }
     // Without the gate the same convention stream fires on every frame; reset() re-arms the gate.
     c.range_of_motion_convention_gated[eu] = false;

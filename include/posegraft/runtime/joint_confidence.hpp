@@ -256,16 +256,20 @@ struct ConfidenceConfig {
   std::array<bool, kMaxJoints> range_of_motion_joints;
   /// Joints judged by range of motion only behind a per-stream convention gate (default:
   /// none; PipelineConfig::elbow_bend_test sets the elbows). Such a joint is not judged
-  /// during the first range_convention_wait_s seconds it is evaluated, and from the first
-  /// frame after them at which it has read beyond its range (score > range_enter_rad) in
-  /// at least range_convention_share of its evaluated frames so far, never again until
-  /// reset(): a joint that reads out of range that often is the recording's convention
-  /// (a rig whose upper arm is rolled by half a turn reads every elbow bent backwards),
-  /// not a tracking fault, which is brief. The count runs from the stream's first frame.
+  /// during the first range_convention_wait_s seconds it is evaluated. If by then it has
+  /// read beyond its range (score > range_enter_rad) in at least range_convention_share of
+  /// its frames, it is the recording's convention (a rig whose upper arm is rolled by half
+  /// a turn reads every elbow bent backwards) and is never judged again until reset().
+  /// Later it becomes a convention only once it has also read beyond its range for
+  /// range_convention_late_s in all: a tracking fault after the wait, which is brief,
+  /// never turns the test off. The count runs from the stream's first frame.
   std::array<bool, kMaxJoints> range_of_motion_convention_gated;
   /// 2 s and 20 %: measured (docs/pipeline.md, "Elbows bent backwards"), not literature.
   float range_convention_wait_s = 2.0f;
   float range_convention_share = 0.2f;
+  /// Seconds (each frame counted with its time step): longer than the longest tracking
+  /// fault the goals cover (5 s, faults of 0.1-5 s in posegraft-eval's long-fault axis).
+  float range_convention_late_s = 5.0f;
 
   // --- interference -------------------------------------------------------------
   /// Penetration depth (m) above which interference fires, and below which it may release.
@@ -418,10 +422,10 @@ class JointConfidence {
   /// The continuity score of joint j (rotations, then root positions) and its history updated.
   float continuity_cue(int j, const glm::quat& q, const Frame& frame, const FrameTime& t, bool sensor_back, bool& any_moving) noexcept;
   /// The range-of-motion score of joint j (0 where it is not judged or its convention gate holds).
-  float range_of_motion_cue(int j, const glm::quat& q, double now) noexcept;
+  float range_of_motion_cue(int j, const glm::quat& q, const FrameTime& t) noexcept;
   /// range_of_motion_convention_gated: true while the joint is not judged (waiting, or found
   /// to follow another convention).
-  bool convention_gate(std::size_t ju, float rom, double now) noexcept;
+  bool convention_gate(std::size_t ju, float rom, double now, double frame_dt) noexcept;
   /// Once the whole frame is known: the frozen rule, the continuity hold and joint j's label.
   void decide_joint(int j, const FrameTime& t, bool any_moving, ConfidenceLabels& out) noexcept;
   void frozen_cue(std::size_t ju, double frame_dt, bool any_moving, float& cont) noexcept;
@@ -533,6 +537,8 @@ class JointConfidence {
   std::array<double, kMaxJoints> convention_since_s_{};
   std::array<int, kMaxJoints> convention_frames_{};
   std::array<int, kMaxJoints> convention_out_{};
+  std::array<double, kMaxJoints> convention_out_s_{};  // time read beyond the range
+  std::array<bool, kMaxJoints> convention_decided_{};  // the decision at the end of the wait made
   std::array<bool, kMaxJoints> convention_found_{};
   std::array<float, kMaxJoints> range_calm_s_{};
   std::array<bool, kMaxJoints> interference_active_{};
@@ -670,6 +676,8 @@ void JointConfidence<Limits>::reset() noexcept {
   convention_since_s_.fill(0.0);
   convention_frames_.fill(0);
   convention_out_.fill(0);
+  convention_out_s_.fill(0.0);
+  convention_decided_.fill(false);
   convention_found_.fill(false);
   range_calm_s_.fill(0.f);
   interference_active_.fill(false);
@@ -936,7 +944,7 @@ void JointConfidence<Limits>::joint_cues(int j, const Frame& frame, const FrameT
   const glm::quat q = math::normalize_or_identity(frame.pose.local_rotations[ju]);
   const bool sensor_low = sensor_cue(state, given);
   out.continuity[ju] = continuity_cue(j, q, frame, t, sensor_was_low && !sensor_low, any_moving);
-  const float rom = range_of_motion_cue(j, q, t.now);
+  const float rom = range_of_motion_cue(j, q, t);
   out.range_of_motion[ju] = rom;
   hysteresis(rom, config_.range_enter_rad, config_.range_exit_rad, t.frame_dt, range_active_[ju], range_calm_s_[ju]);
   sensor_low_[ju] = sensor_low;
@@ -995,7 +1003,7 @@ float JointConfidence<Limits>::continuity_cue(int j, const glm::quat& q, const F
 }
 
 template <class Limits>
-float JointConfidence<Limits>::range_of_motion_cue(int j, const glm::quat& q, double now) noexcept {
+float JointConfidence<Limits>::range_of_motion_cue(int j, const glm::quat& q, const FrameTime& t) noexcept {
   const ConfidenceConfig& c = config_;
   const auto ju = static_cast<std::size_t>(j);
   const bool judged = c.range_of_motion_enabled && c.range_of_motion_joints[ju];
@@ -1004,19 +1012,28 @@ float JointConfidence<Limits>::range_of_motion_cue(int j, const glm::quat& q, do
                   ? (c.range_of_motion_hyperextension_only[ju] ? detail_confidence::hinge_hyperextension(limits_, j, q)
                                                            : detail_confidence::hinge_bend_violation(limits_, j, q))
                   : limits_.violation_rad(j, q);
-  if (judged && c.range_of_motion_convention_gated[ju] && convention_gate(ju, rom, now)) rom = 0.f;
+  if (judged && c.range_of_motion_convention_gated[ju] && convention_gate(ju, rom, t.now, t.frame_dt)) rom = 0.f;
   return rom;
 }
 
 template <class Limits>
-bool JointConfidence<Limits>::convention_gate(std::size_t ju, float rom, double now) noexcept {
+bool JointConfidence<Limits>::convention_gate(std::size_t ju, float rom, double now, double frame_dt) noexcept {
   // true: not judged (still waiting, or the joint was found to follow another convention)
   const ConfidenceConfig& c = config_;
   if (convention_frames_[ju]++ == 0) convention_since_s_[ju] = now;
-  if (rom > c.range_enter_rad) ++convention_out_[ju];
+  if (rom > c.range_enter_rad) {
+    ++convention_out_[ju];
+    convention_out_s_[ju] += frame_dt;
+  }
   const bool waited = now - convention_since_s_[ju] >= static_cast<double>(c.range_convention_wait_s) - 1e-9;
-  if (waited && static_cast<float>(convention_out_[ju]) >= c.range_convention_share * static_cast<float>(convention_frames_[ju]))
-    convention_found_[ju] = true;
+  if (waited && !convention_found_[ju]) {
+    // a convention shows from the recording's start: decided at the end of the wait;
+    // later only after longer out of range than a fault lasts
+    const bool often = static_cast<float>(convention_out_[ju]) >= c.range_convention_share * static_cast<float>(convention_frames_[ju]);
+    const bool long_out = convention_out_s_[ju] >= static_cast<double>(c.range_convention_late_s) - static_cast<double>(kTimeSlack);
+    convention_found_[ju] = often && (!convention_decided_[ju] || long_out);
+    convention_decided_[ju] = true;
+  }
   return !waited || convention_found_[ju];
 }
 

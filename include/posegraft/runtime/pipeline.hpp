@@ -119,10 +119,10 @@ struct PipelineConfig {
   /// backward side of their bend alone (ConfidenceConfig::range_of_motion_hyperextension_only:
   /// clean motion folds elbows past their 150 degree flexion limit), and behind
   /// ConfidenceConfig's per-stream convention gate
-  /// (range_of_motion_convention_gated): not in the stream's first 2 s, and never once an
-  /// elbow has read bent backwards in 20 % of its frames (a rig convention such as the
-  /// half-turn upper-arm roll of CMU 01_01 / 13_18, not a tracking fault). Measured in
-  /// docs/pipeline.md, "Elbows bent backwards".
+  /// (range_of_motion_convention_gated): not in the stream's first 2 s, and never if an
+  /// elbow had read bent backwards in 20 % of those frames (a rig convention such as the
+  /// half-turn upper-arm roll of CMU 01_01 / 13_18, not a tracking fault) or later reads so
+  /// for longer than a fault lasts. Measured in docs/pipeline.md, "Elbows bent backwards".
   bool elbow_bend_test = true;
   ReplacementWeights weights;
   IntegratorConfig integrator;
