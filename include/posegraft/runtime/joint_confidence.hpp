@@ -17,7 +17,8 @@
 //                    JITTER (two consecutive fast velocity reversals), FROZEN (a joint that
 //                    moved before repeats exactly the same rotation for `frozen_s`
 //                    while the body moves), a FLIP (a single step of 120 degrees or
-//                    more, held until the step back, or for jump_latch_max_s), and
+//                    more out of a trusted rotation, held until the step back, or for
+//                    jump_latch_max_s), and
 //                    optionally the speed of the measured joint position (m/s). A firing
 //                    continuity cue holds the joint low for `continuity_hold_s`. The step
 //                    that ENDS a fault already seen (out of a frozen run, undoing a recorded
@@ -192,7 +193,8 @@ struct ConfidenceConfig {
   /// jump are as suspect as the jump (0.2 s = 6 frames at 30 fps).
   float continuity_hold_s = 0.2f;
   /// A single-frame step of at least jump_latch_rad (120 degrees; the fastest clean CMU step
-  /// at 30 fps outside data defects is 104) is a flip, never motion: the joint is then held
+  /// at 30 fps outside data defects is 104) out of a trusted rotation is a flip, never
+  /// motion (out of a flagged one it is as likely the fault ending): the joint is then held
   /// low until a step back of at least half that size, or until it is back within half that
   /// angle of where it was before the flip, or for at most jump_latch_max_s. Tracker flips
   /// (a bone's roll turned by 180 degrees) last longer than continuity_hold_s. 0 disables.
@@ -441,9 +443,10 @@ class JointConfidence {
   void blame_contacts(int count, const ConfidenceLabels& out) noexcept;
   /// Pass 3: a low parent makes its confident children low.
   void hierarchy_cue(ConfidenceLabels& out, double frame_dt) noexcept;
-  /// Joint j is low only for its own rotation: continuity without shaking, or range of motion.
-  static bool own_rotation_only(const ConfidenceLabels& out, std::size_t ju) noexcept {
-    return out.label[ju] == Label::low &&
+  /// Joint j is low only for its own rotation: continuity without shaking, or range of motion,
+  /// and no interference active under it (whichever cue comes first in the order).
+  bool own_rotation_only(const ConfidenceLabels& out, std::size_t ju) const noexcept {
+    return out.label[ju] == Label::low && !interference_active_[ju] &&
            ((out.decided_by[ju] == Cue::continuity && !out.noisy[ju]) || out.decided_by[ju] == Cue::range_of_motion);
   }
   /// was_confident_ for the next frame's flip tests.
@@ -813,7 +816,9 @@ void JointConfidence<Limits>::flip_latch(int j, const glm::quat& q, const glm::q
   if (latch_step_rad_[ju] > 0.f &&
       (step >= 0.5f * latch_step_rad_[ju] || now >= latch_until_s_[ju] || math::geodesic_angle(q, latch_from_[ju]) < 0.5f * latch_step_rad_[ju])) {
     latch_step_rad_[ju] = 0.f;  // released (flipped back, or back where it was); this frame's step still counts
-  } else if (config_.jump_latch_rad > 0.f && step >= config_.jump_latch_rad) {
+  } else if (config_.jump_latch_rad > 0.f && step >= config_.jump_latch_rad && was_confident_[ju]) {
+    // only out of a trusted rotation: a large step out of a flagged one (garbage, a
+    // fault) is as likely the tracker coming back; the speed test still flags it
     record_flip(j, q, d, step, now);
   }
 }
@@ -830,8 +835,7 @@ void JointConfidence<Limits>::record_flip(int j, const glm::quat& q, const glm::
   // about the bone axis under a quarter of the step) is the tracker's classic twist
   // error: held until its undo, as long as it is remembered, and repairable in place
   // (ConfidenceLabels::flipped). Any other jump this large is held for jump_latch_max_s.
-  // Only out of a trusted rotation: a large step after the joint was low (garbage, a
-  // fault) is as likely the tracker coming back.
+  // Recorded only out of a trusted rotation (flip_latch).
   const math::SwingTwist st = math::swing_twist(d, bone_axis_[ju]);
   roll_flip_[ju] = was_confident_[ju] && math::angle(st.swing) < 0.25f * step;
   flip_twist_[ju] = st.twist;
