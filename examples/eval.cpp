@@ -804,7 +804,7 @@ struct Robustness {
   std::array<std::vector<double>, kTypes> release_type_s;
   long long release_censored = 0;               // events whose flags outlasted the next fault or the clip
   int clips_with_faults = 0, clips_worse = 0;   // faulty-frame error above the raw input's
-  std::vector<std::string> worse_clips;
+  std::vector<std::string> worse_clips;         // each with its faulty frames' mean error, raw -> repaired
   double worst_ratio = 0;
   std::string worst_clip;
 };
@@ -1102,15 +1102,23 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
       add_robustness(o, s, input, ours_flagged, r.robust);
       {
         double raw = 0, ours = 0;
+        int faulty_frames = 0;
         for (std::size_t t = 0; t < T; ++t)
           if (ct.faulty[t]) {
             raw += rec.error_mm[kRaw][t];
             ours += rec.error_mm[kOurs][t];
+            ++faulty_frames;
           }
         if (raw > 0) {
           ++r.robust.clips_with_faults;
           r.robust.clips_worse += ours > raw;
-          if (ours > raw) r.robust.worse_clips.push_back(clip->name);
+          if (ours > raw) {
+            // the absolute figures beside the name: a clip whose faults barely show in the raw
+            // input (a roll that moves no joint centre) is "worse" at any change
+            char mm[64];
+            std::snprintf(mm, sizeof mm, " (%.1f -> %.1f mm)", raw / faulty_frames, ours / faulty_frames);
+            r.robust.worse_clips.push_back(clip->name + mm);
+          }
           if (ours / raw > r.robust.worst_ratio) {
             r.robust.worst_ratio = ours / raw;
             r.robust.worst_clip = clip->name;
