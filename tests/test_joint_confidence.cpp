@@ -558,6 +558,45 @@ TEST_CASE("Jitter: a joint shaking back and forth is low by continuity and noisy
   }
 }
 
+TEST_CASE("Jitter on a limb: the child is released with its shaking parent, not release_s later", "[confidence][continuity][hierarchy]") {
+  // The shoulder and the elbow shake together (a tracker's burst on the arm); the elbow's own
+  // shaking ends a few frames before the shoulder's. The elbow, low all along (first by its
+  // own cue, then under the shaking shoulder), must be trusted again when the shoulder is:
+  // a label taken from a shaking parent lasts release_s only when the joint was not low
+  // that long already.
+  const Skeleton s = layouts::kinect_v2();
+  const LimitTable limits = LimitTable::defaults_for(s);
+  const int sh = s.index_of("ShoulderLeft"), el = s.index_of("ElbowLeft");
+  const auto us = static_cast<std::size_t>(sh), ue = static_cast<std::size_t>(el);
+  for (double fps : {30.0, 120.0}) {
+    INFO(fps << " fps");
+    const auto at = [&](double seconds) { return static_cast<std::size_t>(std::lround(seconds * fps)); };
+    std::vector<Frame> frames = to_frames(synthetic_motion(s, static_cast<int>(3 * fps), fps));
+    // +-20 degrees, the sign turning every 1/30 s (visible over the continuity baseline at any rate)
+    const auto shake = [&](int j, std::size_t from, std::size_t to) {
+      for (std::size_t t = from; t < to; ++t) {
+        const bool up = (static_cast<long>(std::floor(frames[t].time_s * 30.0 + 1e-6)) % 2) != 0;
+        glm::quat& q = frames[t].pose.local_rotations[static_cast<std::size_t>(j)];
+        q = math::normalize_or_identity(q * math::from_axis_angle(limits.limit(j).reference, (up ? 20.f : -20.f) * kDeg));
+      }
+    };
+    shake(sh, at(1.0), at(1.5));
+    shake(el, at(1.0), at(1.5) - at(1.0 / 30.0));
+    JointConfidence<> jc(s, limits);
+    const std::vector<ConfidenceLabels> out = run(jc, frames);
+    CHECK(out[at(1.4)].label[us] == Label::low);
+    CHECK(out[at(1.4)].noisy[us]);
+    CHECK(out[at(1.4)].label[ue] == Label::low);
+    std::size_t parent_back = at(1.5);
+    while (parent_back < frames.size() && out[parent_back].label[us] != Label::confident) ++parent_back;
+    REQUIRE(parent_back < frames.size() - at(0.5));
+    for (std::size_t t = parent_back + 1; t < frames.size(); ++t) {
+      INFO("frame " << t << ", shoulder trusted again at " << parent_back);
+      CHECK(out[t].label[ue] == Label::confident);
+    }
+  }
+}
+
 TEST_CASE("Frozen: a limb that stops while the body moves; a still scene is not frozen", "[confidence][continuity]") {
   for (const Skeleton& s : all_skeletons()) {
     const std::vector<eval::Limb> limbs = eval::find_limbs(s);

@@ -1213,11 +1213,14 @@ void JointConfidence<Limits>::hierarchy_cue(ConfidenceLabels& out, double frame_
     if (p == 0 && !c.propagate_from_root) continue;
     if (p != 0 && skeleton_.mirror(p) == p && !c.propagate_from_trunk) continue;
     // a parent turns noisy only after a few shaking frames, and may stop shaking before its
-    // flag ends: a label taken from a shaking parent lasts release_s, as every cue's (no flicker)
+    // flag ends: a label taken from a shaking parent lasts release_s, as every cue's (no
+    // flicker). The run counts every frame the joint is low from then on, by any cue: a joint
+    // that has been low for release_s already is not held longer.
     float& shaken = shaken_run_s_[ju];
     const bool shaking = out.label[pu] == Label::low && out.decided_by[pu] == Cue::continuity && out.noisy[pu];
     const bool held = shaken > 0.f && shaken < c.release_s - kTimeSlack;
-    shaken = (shaking || held) && out.label[ju] == Label::confident ? shaken + std::max(static_cast<float>(frame_dt), shaken > 0.f ? 0.f : kTimeSlack) : 0.f;
+    const bool low_itself = out.label[ju] != Label::confident;
+    shaken = shaking || held || (low_itself && shaken > 0.f) ? shaken + std::max(static_cast<float>(frame_dt), shaken > 0.f ? 0.f : kTimeSlack) : 0.f;
     const bool below = (out.label[pu] != Label::confident || under[pu]) &&
                        (c.propagate_from_rotation_cues || !own_rotation_only(out, pu));
     if (!below && !held) continue;
