@@ -331,9 +331,10 @@ std::vector<Clip> load_cmu_clips(const std::string& dir, double rate_hz) {
     io::BvhFile b = io::read_bvh(f);
     Motion m = std::move(b.motion);
     if (m.frames.size() < 8) continue;
-    // The conversion's T-pose and its blend (kCmuConversionFrames): not motion anyone
-    // performed. The database is built from these trimmed clips.
-    m.frames.erase(m.frames.begin(), m.frames.begin() + kCmuConversionFrames);
+    // The conversion's T-pose and its blend (conversion_frames, as posegraft-repair finds
+    // them; 09_10 eases out of the T-pose for 9 frames, most clips for 4-5): not motion
+    // anyone performed. The database is built from these trimmed clips.
+    drop_conversion_frames(m);
     Clip c;
     c.name = fs::path(f).stem().string();
     const std::size_t us = c.name.find('_');
@@ -800,6 +801,7 @@ struct Robustness {
   double worst_clean_mm = 0, worst_clean_s = 0; // the worst clean frame, and where
   std::string worst_clean_clip;
   long long far_frames = 0, far_flagged = 0;    // frames farther than --far-s from every fault; with a flagged joint
+  std::array<long long, 6> far_by_cue{};        // far frames with a joint flagged by each Cue (index = Cue)
   std::vector<double> release_s;                // per event: data right again -> every joint of the event's limbs trusted
   std::array<std::vector<double>, kTypes> release_type_s;
   long long release_censored = 0;               // events whose flags outlasted the next fault or the clip
@@ -811,7 +813,7 @@ struct Robustness {
 
 /// Adds one clip's release times and far-from-fault flags (the frames' flagged joints of kOurs).
 void add_robustness(const Options& o, const Skeleton& s, const eval::FaultedSequence& input, const std::vector<std::bitset<kMaxJoints>>& flagged,
-                    Robustness& rb) {
+                    const std::vector<unsigned>& cues, Robustness& rb) {
   const std::size_t T = input.frames.size();
   // far frames: more than far_s from the nearest event's frames
   std::vector<double> start, end;
@@ -827,6 +829,7 @@ void add_robustness(const Options& o, const Skeleton& s, const eval::FaultedSequ
     if (!far) continue;
     ++rb.far_frames;
     rb.far_flagged += flagged[t].any();
+    for (std::size_t c = 1; c < rb.far_by_cue.size(); ++c) rb.far_by_cue[c] += (cues[t] >> c) & 1u;
   }
   // release: from the first frame after the event whose joints are all right again, to the
   // first frame with no flagged joint in the event's limbs (its joints and their descendants)
@@ -986,6 +989,7 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
       Pose pose;
       GlobalPose g;
       std::vector<std::bitset<kMaxJoints>> ours_flagged(T);
+      std::vector<unsigned> ours_cues(T, 0u);  // per frame: bit c set when a flagged joint was decided by Cue c
       for (int m = 0; m < kMethodCount; ++m) {
         const auto mu = static_cast<std::size_t>(m);
         MethodStats& ms = r.methods[mu];
@@ -1038,8 +1042,11 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
           if (keep_series) series.push_back(1000.0 * err);
           if (out) score_labels(ct, t, out->labels, r.detection[mu]);
           if (m == kOurs) {
-            for (int j = 0; j < s.joint_count(); ++j)
-              ours_flagged[t][static_cast<std::size_t>(j)] = out->labels.evaluated[static_cast<std::size_t>(j)] && out->labels.label[static_cast<std::size_t>(j)] != Label::confident;
+            for (int j = 0; j < s.joint_count(); ++j) {
+              const auto ju = static_cast<std::size_t>(j);
+              ours_flagged[t][ju] = out->labels.evaluated[ju] && out->labels.label[ju] != Label::confident;
+              if (ours_flagged[t][ju]) ours_cues[t] |= 1u << static_cast<unsigned>(out->labels.decided_by[ju]);
+            }
             if (!ct.faulty[t]) {
               r.robust.clean_mm.push_back(1000.0 * err);
               if (1000.0 * err > r.robust.worst_clean_mm) {
@@ -1099,7 +1106,7 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
           }
         }
       }
-      add_robustness(o, s, input, ours_flagged, r.robust);
+      add_robustness(o, s, input, ours_flagged, ours_cues, r.robust);
       {
         double raw = 0, ours = 0;
         int faulty_frames = 0;
@@ -1430,7 +1437,10 @@ void write_robustness(const Options& o, const Results& r, Numbers& N, std::ostri
   md << "| clean frames changed, max mm | " << N("robust.clean_max_mm", rb.clean_mm.empty() ? NAN : rb.worst_clean_mm, 1) << " ("
      << (rb.worst_clean_clip.empty() ? "-" : rb.worst_clean_clip + " at " + Numbers::fmt(rb.worst_clean_s, 2) + " s") << ") |\n";
   md << "| far frames with a flagged joint % | " << N("robust.far_flagged_pct", share(rb.far_flagged, rb.far_frames), 2) << " (of "
-     << N.count("robust.far_frames", rb.far_frames) << ") |\n";
+     << N.count("robust.far_frames", rb.far_frames) << "; by the cue of a flagged joint:";
+  for (Cue c : {Cue::sensor, Cue::continuity, Cue::range_of_motion, Cue::interference, Cue::hierarchy})
+    md << " " << to_string(c) << " " << N(std::string("robust.far_flagged_pct.") + to_string(c), share(rb.far_by_cue[static_cast<std::size_t>(c)], rb.far_frames), 2);
+  md << ") |\n";
   md << "| release after a fault, median s | " << N("robust.release_median_s", rb.release_s.empty() ? NAN : percentile(rb.release_s, 0.5), 3) << " |\n";
   md << "| release after a fault, 95th percentile s | " << N("robust.release_p95_s", rb.release_s.empty() ? NAN : percentile(rb.release_s, 0.95), 3) << " |\n";
   md << "| release after a fault, max s | " << N("robust.release_max_s", rb.release_s.empty() ? NAN : *std::max_element(rb.release_s.begin(), rb.release_s.end()), 3)
