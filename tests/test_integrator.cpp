@@ -282,6 +282,41 @@ TEST_CASE("IntegratorInput::fade_in_fast: those joints fade in over crossfade_s,
   CHECK(weight[slow] == 1.f);
 }
 
+TEST_CASE("IntegratorInput::fade_in_fast: a replacement as current as the measurement is not low-pass filtered", "[integrator]") {
+  // Both elbows replaced by a candidate that turns 2 degrees per frame (an own estimate
+  // follows the measured motion so): once fully faded in, the fast joint shows the
+  // candidate of this very frame, the other lags behind by the filter (smoothing_s).
+  Setup s;
+  IntegratorConfig config;
+  config.crossfade_s = 0.1f;
+  config.fade_in_s = 0.1f;
+  config.smoothing_s = 0.1f;
+  Integrator<> integrator(s.skeleton, nullptr, nullptr, config);
+  const auto fast = static_cast<std::size_t>(s.skeleton.index_of("ElbowLeft"));
+  const auto slow = static_cast<std::size_t>(s.skeleton.index_of("ElbowRight"));
+  std::array<bool, kMaxJoints> fast_fade{};
+  fast_fade[fast] = true;
+  Pose measured(s.skeleton.joint_count());
+  Pose candidate(s.skeleton.joint_count());
+  const Pose* candidates[] = {&candidate};
+  std::array<float, kMaxJoints> weight{};
+  Pose out;
+  for (int f = 0; f < 30; ++f) {
+    s.replace[fast] = s.replace[slow] = f >= 2;
+    candidate.local_rotations[fast] = candidate.local_rotations[slow] = math::from_axis_angle(glm::vec3(1, 0, 0), 2.f * f * math::kPi / 180.f);
+    IntegratorInput in = s.input(measured, candidates);
+    in.fade_in_fast = &fast_fade;
+    integrator.integrate(in, out, weight);
+    if (f < 10) continue;
+    INFO("frame " << f);
+    REQUIRE(weight[fast] == 1.f);
+    REQUIRE(weight[slow] == 1.f);
+    CHECK(math::geodesic_angle(out.local_rotations[fast], candidate.local_rotations[fast]) < 1e-3f);
+    // the filter's steady lag at 2 degrees per frame: several degrees
+    CHECK(math::geodesic_angle(out.local_rotations[slow], candidate.local_rotations[slow]) > 2.f * math::kPi / 180.f);
+  }
+}
+
 TEST_CASE("IntegratorInput::doubtful: a replaced joint fades from its live measurement, not the held value", "[integrator]") {
   // An elbow swinging fast (the continuity cue's speed test flags it, the measurement is
   // right): doubtful, the output follows the measurement within the fade's share; not

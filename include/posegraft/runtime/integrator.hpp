@@ -23,7 +23,10 @@
 //   * Smooth replacements. The replacement rotation of a joint is low-pass filtered
 //     (first-order, time constant smoothing_s) while the joint stays replaced, so a
 //     change of the best database sample does not jump. The filter starts at the
-//     first replacement value (the cross-fade already hides the entry).
+//     first replacement value (the cross-fade already hides the entry). A replacement
+//     that is as current as the measurement (fade_in_fast: the joint's own estimate, a
+//     flip turned back, legs exchanged back) is not filtered: it moves with the
+//     measurement, and the filter's lag would be all its error.
 //   * Plausible output. Joints with w > 0 are clamped into the LimitTable; when the
 //     composed pose penetrates the body model deeper than the measured joints alone
 //     explain, the Integrator tries the candidates one by one (in cost order) and
@@ -63,6 +66,7 @@ struct IntegratorConfig {
   /// is longer than crossfade_s.
   float fade_in_s = 0.5f;
   /// Time constant of the first-order filter on replacement rotations, seconds. 0 = off.
+  /// Not applied to the joints of IntegratorInput::fade_in_fast (see the header comment).
   float smoothing_s = 0.06f;
   /// Clamp joints that show (part of) a replacement into the LimitTable.
   bool clamp_to_limits = true;
@@ -86,9 +90,9 @@ struct IntegratorInput {
   /// rotations; candidates[0] is the preferred one (e.g. a blend of the top-k).
   const Pose* const* candidates = nullptr;
   int candidate_count = 0;
-  /// Optional, per joint: fade into the replacement over crossfade_s instead of
-  /// fade_in_s (a replacement that is as current as the measurement, e.g. its own
-  /// low-passed value). nullptr = every joint fades in over fade_in_s.
+  /// Optional, per joint: the replacement is as current as the measurement (e.g. its own
+  /// low-passed value): it fades in over crossfade_s instead of fade_in_s and is not
+  /// low-pass filtered (smoothing_s). nullptr = every joint fades in over fade_in_s, filtered.
   const std::array<bool, kMaxJoints>* fade_in_fast = nullptr;
   /// Optional, per joint: the fault was seen late (a jitter burst is recognised a few
   /// frames into it), so the last trusted measurement is already part of it; on the first
@@ -130,6 +134,8 @@ class Integrator {
   static bool from_measurement(const IntegratorInput& in, std::size_t j) noexcept {
     return trusted(in, j) || ((*in.measured_valid)[j] && in.doubtful && (*in.doubtful)[j]);
   }
+  /// The replacement is as current as the measurement: not filtered.
+  static bool current(const IntegratorInput& in, std::size_t j) noexcept { return in.fade_in_fast && (*in.fade_in_fast)[j]; }
   float penetration(const Pose& pose) const noexcept;
 
   const Skeleton* skeleton_ = nullptr;
@@ -189,7 +195,7 @@ void Integrator<Limits, Body>::compose(const IntegratorInput& in, const Pose* ca
     glm::quat target;
     if (candidate) {
       target = candidate->local_rotations[ju];
-      if (filtering_[ju]) target = math::slerp(filtered_[ju], target, alpha_);
+      if (filtering_[ju] && !current(in, ju)) target = math::slerp(filtered_[ju], target, alpha_);
     } else {
       target = filtering_[ju] ? filtered_[ju] : source;
     }
@@ -278,7 +284,7 @@ int Integrator<Limits, Body>::integrate(const IntegratorInput& in, Pose& out,
     shown_weight[ju] = weight_[ju];
     if (weight_[ju] > 0.f && used >= 0) {
       const glm::quat& target = in.candidates[used]->local_rotations[ju];
-      filtered_[ju] = filtering_[ju] ? math::slerp(filtered_[ju], target, alpha_) : target;
+      filtered_[ju] = filtering_[ju] && !current(in, ju) ? math::slerp(filtered_[ju], target, alpha_) : target;
       filtering_[ju] = true;
     }
     // An untrusted joint fades in from its last trusted measurement, held fixed for the fade.
