@@ -251,6 +251,16 @@ TEST_CASE("A joint replaced for a wrong measurement fades in from its last trust
   CHECK(std::memcmp(&out.local_rotations[elbow], &trusted, sizeof(glm::quat)) == 0);
 }
 
+/// The left elbow marked fade_in_fast, the right one not (the fade_in_fast tests).
+struct FastAndSlow {
+  std::size_t fast, slow;
+  std::array<bool, kMaxJoints> fast_fade{};
+  explicit FastAndSlow(const Skeleton& skeleton)
+      : fast(static_cast<std::size_t>(skeleton.index_of("ElbowLeft"))), slow(static_cast<std::size_t>(skeleton.index_of("ElbowRight"))) {
+    fast_fade[fast] = true;
+  }
+};
+
 TEST_CASE("IntegratorInput::fade_in_fast: those joints fade in over crossfade_s, the others over fade_in_s", "[integrator]") {
   Setup s;
   IntegratorConfig config;
@@ -258,10 +268,9 @@ TEST_CASE("IntegratorInput::fade_in_fast: those joints fade in over crossfade_s,
   config.fade_in_s = 0.5f;    // 15 frames
   config.smoothing_s = 0.f;
   Integrator<> integrator(s.skeleton, nullptr, nullptr, config);
-  const auto fast = static_cast<std::size_t>(s.skeleton.index_of("ElbowLeft"));
-  const auto slow = static_cast<std::size_t>(s.skeleton.index_of("ElbowRight"));
-  std::array<bool, kMaxJoints> fast_fade{};
-  fast_fade[fast] = true;
+  const FastAndSlow elbows(s.skeleton);
+  const std::size_t fast = elbows.fast, slow = elbows.slow;
+  const std::array<bool, kMaxJoints>& fast_fade = elbows.fast_fade;
   Pose measured(s.skeleton.joint_count());
   Pose candidate(s.skeleton.joint_count());
   candidate.local_rotations[fast] = candidate.local_rotations[slow] = math::from_axis_angle(glm::vec3(1, 0, 0), 1.f);
@@ -292,10 +301,9 @@ TEST_CASE("IntegratorInput::fade_in_fast: a replacement as current as the measur
   config.fade_in_s = 0.1f;
   config.smoothing_s = 0.1f;
   Integrator<> integrator(s.skeleton, nullptr, nullptr, config);
-  const auto fast = static_cast<std::size_t>(s.skeleton.index_of("ElbowLeft"));
-  const auto slow = static_cast<std::size_t>(s.skeleton.index_of("ElbowRight"));
-  std::array<bool, kMaxJoints> fast_fade{};
-  fast_fade[fast] = true;
+  const FastAndSlow elbows(s.skeleton);
+  const std::size_t fast = elbows.fast, slow = elbows.slow;
+  const std::array<bool, kMaxJoints>& fast_fade = elbows.fast_fade;
   Pose measured(s.skeleton.joint_count());
   Pose candidate(s.skeleton.joint_count());
   const Pose* candidates[] = {&candidate};
