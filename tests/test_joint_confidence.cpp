@@ -408,6 +408,37 @@ TEST_CASE("Hierarchy and the sensor: missing stays missing, its children are low
   CHECK(count_flagged(run(c, frames)[5]) == 1);
 }
 
+TEST_CASE("Leaves without an end site are not evaluated: their rotation moves no joint", "[confidence]") {
+  // Kinect's HandTip, Thumb, Foot and Head, NiTE's hands and feet: a 90-degree jump of such a leaf
+  // flags nothing (nothing measured can confirm or contradict it); with
+  // exclude_unobservable_leaves off it is judged like any joint. The CMU rig ends every chain
+  // in an end site: its evaluated joints are those with data, as before.
+  for (const Skeleton& s : all_skeletons()) {
+    INFO(s.name());
+    const LimitTable limits = LimitTable::defaults_for(s);
+    int leaves = 0;
+    for (int j = 0; j < s.joint_count(); ++j) {
+      const bool unobservable = s.children(j).empty() && !s.joint(j).has_end_site;
+      JointConfidence<> jc(s, limits);
+      INFO(s.joint_name(j));
+      CHECK(jc.evaluated(j) == (!unobservable && !is_dataless_joint_name(s.joint_name(j))));
+      if (!unobservable) continue;
+      ++leaves;
+      std::vector<Frame> frames = to_frames(synthetic_motion(s, 60));
+      for (std::size_t t = 30; t < frames.size(); ++t)
+        frames[t].pose.local_rotations[static_cast<std::size_t>(j)] =
+            math::normalize_or_identity(frames[t].pose.local_rotations[static_cast<std::size_t>(j)] * math::from_axis_angle(glm::vec3(1, 0, 0), 90.f * kDeg));
+      for (const ConfidenceLabels& l : run(jc, frames)) CHECK(count_flagged(l) == 0);
+      ConfidenceConfig judged;
+      judged.exclude_unobservable_leaves = false;
+      JointConfidence<> all(s, limits, judged);
+      CHECK(all.evaluated(j));
+      CHECK(run(all, frames)[30].label[static_cast<std::size_t>(j)] == Label::low);
+    }
+    CHECK((s.name() == "bvh") == (leaves == 0));
+  }
+}
+
 TEST_CASE("Sensor: inferred lowers confidence (configurable); a sensor confidence is used", "[confidence][sensor]") {
   const Skeleton s = layouts::nite2();
   std::vector<Frame> frames = to_frames(synthetic_motion(s, 10));
@@ -422,7 +453,9 @@ TEST_CASE("Sensor: inferred lowers confidence (configurable); a sensor confidenc
   CHECK(out[3].label[static_cast<std::size_t>(el)] == Label::low);
   CHECK(out[3].decided_by[static_cast<std::size_t>(el)] == Cue::sensor);
   CHECK(out[3].sensor[static_cast<std::size_t>(el)] == 0.5f);
-  CHECK(out[3].decided_by[static_cast<std::size_t>(hand)] == Cue::hierarchy);
+  // NiTE's hand is a leaf without an end site: not evaluated, passed by (replaced with the elbow's limb)
+  CHECK_FALSE(out[3].evaluated[static_cast<std::size_t>(hand)]);
+  CHECK(out[3].replaced_with_parent[static_cast<std::size_t>(hand)]);
   CHECK(out[6].label[static_cast<std::size_t>(el)] == Label::low);
   CHECK(out[6].sensor[static_cast<std::size_t>(el)] == 0.f);
   CHECK(out[7].label[static_cast<std::size_t>(el)] == Label::confident);

@@ -318,6 +318,10 @@ struct ConfidenceConfig {
   /// Leave out joints whose names say they carry no data (CMU-style finger and eye joints:
   /// l/rThumb1.., Index, Mid, Ring, Pinky, leftEye, rightEye).
   bool exclude_dataless_by_name = true;
+  /// Leave out leaves without an end site (Kinect's HandTip, Thumb, Foot and Head, NiTE's hands
+  /// and feet): their rotation moves no joint, so nothing measured can confirm or contradict it.
+  /// Like a joint without data, the hierarchy rule passes them by (replaced with their parent).
+  bool exclude_unobservable_leaves = true;
   /// Per joint: evaluate its cues (false = no data; see exclude_dataless_by_name).
   std::array<bool, kMaxJoints> evaluate;
 
@@ -639,6 +643,7 @@ void JointConfidence<Limits>::setup() {
   for (int j = 0; j < n; ++j) {
     bool e = config_.evaluate[static_cast<std::size_t>(j)];
     if (config_.exclude_dataless_by_name && is_dataless_joint_name(skeleton_.joint_name(j))) e = false;
+    if (config_.exclude_unobservable_leaves && skeleton_.children(j).empty() && !skeleton_.joint(j).has_end_site) e = false;
     evaluated_[static_cast<std::size_t>(j)] = e;
   }
   orients_limb_.fill(false);
