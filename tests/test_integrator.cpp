@@ -118,6 +118,26 @@ TEST_CASE("A switch cross-fades: no joint moves more per frame than the fade all
   CHECK(frames_to_return == 4);
 }
 
+/// An IntegratorConfig with these fade and filter times (seconds).
+IntegratorConfig timed(float crossfade_s, float fade_in_s, float smoothing_s) {
+  IntegratorConfig config;
+  config.crossfade_s = crossfade_s;
+  config.fade_in_s = fade_in_s;
+  config.smoothing_s = smoothing_s;
+  return config;
+}
+
+/// The left elbow marked fade_in_fast, the right one not (the fade_in_fast tests).
+struct FastAndSlow {
+  std::size_t fast, slow;
+  std::array<bool, kMaxJoints> fast_fade{};
+  explicit FastAndSlow(const Skeleton& skeleton)
+      : fast(static_cast<std::size_t>(skeleton.index_of("ElbowLeft"))), slow(static_cast<std::size_t>(skeleton.index_of("ElbowRight"))) {
+    fast_fade[fast] = true;
+  }
+};
+
+
 TEST_CASE("Replaced joints are clamped into the LimitTable", "[integrator]") {
   Setup s;
   IntegratorConfig config;
@@ -142,6 +162,33 @@ TEST_CASE("Replaced joints are clamped into the LimitTable", "[integrator]") {
       CHECK(s.limits.violation_rad(j, out.local_rotations[ju]) < 1e-3f);
     }
   }
+}
+
+TEST_CASE("A joint's own estimate (fade_in_fast) is not clamped into the LimitTable", "[integrator]") {
+  // The left elbow's replacement is its own estimate (e.g. a flip turned back), the right one's
+  // a database answer; both bent 40 degrees backwards: only the database answer is clamped.
+  Setup s;
+  Integrator<> integrator(s.skeleton, &s.limits, nullptr, timed(0.f, 0.f, 0.f));
+  const FastAndSlow elbows(s.skeleton);
+  Pose measured(s.skeleton.joint_count());
+  Pose candidate(s.skeleton.joint_count());
+  for (const std::size_t j : {elbows.fast, elbows.slow}) {
+    const JointLimit& lim = s.limits.limit(static_cast<int>(j));
+    candidate.local_rotations[j] = math::from_axis_angle(lim.reference, -(lim.swing_u_neg + 40.f * math::kPi / 180.f));
+    REQUIRE(s.limits.violation_rad(static_cast<int>(j), candidate.local_rotations[j]) > 0.5f);
+  }
+  const Pose* candidates[] = {&candidate};
+  s.replace[elbows.fast] = s.replace[elbows.slow] = true;
+  IntegratorInput in = s.input(measured, candidates);
+  in.fade_in_fast = &elbows.fast_fade;
+  std::array<float, kMaxJoints> weight{};
+  Pose out;
+  integrator.integrate(in, out, weight);
+  integrator.integrate(in, out, weight);
+  REQUIRE(weight[elbows.fast] == 1.f);
+  REQUIRE(weight[elbows.slow] == 1.f);
+  CHECK(math::geodesic_angle(out.local_rotations[elbows.fast], candidate.local_rotations[elbows.fast]) < 1e-4f);
+  CHECK(s.limits.violation_rad(static_cast<int>(elbows.slow), out.local_rotations[elbows.slow]) < 1e-3f);
 }
 
 TEST_CASE("A self-penetrating candidate gives way to one that is not", "[integrator]") {
@@ -251,16 +298,6 @@ TEST_CASE("A joint replaced for a wrong measurement fades in from its last trust
   CHECK(std::memcmp(&out.local_rotations[elbow], &trusted, sizeof(glm::quat)) == 0);
 }
 
-/// The left elbow marked fade_in_fast, the right one not (the fade_in_fast tests).
-struct FastAndSlow {
-  std::size_t fast, slow;
-  std::array<bool, kMaxJoints> fast_fade{};
-  explicit FastAndSlow(const Skeleton& skeleton)
-      : fast(static_cast<std::size_t>(skeleton.index_of("ElbowLeft"))), slow(static_cast<std::size_t>(skeleton.index_of("ElbowRight"))) {
-    fast_fade[fast] = true;
-  }
-};
-
 TEST_CASE("IntegratorInput::fade_in_fast: those joints fade in over crossfade_s, the others over fade_in_s", "[integrator]") {
   Setup s;
   IntegratorConfig config;
@@ -296,11 +333,7 @@ TEST_CASE("IntegratorInput::fade_in_fast: a replacement as current as the measur
   // follows the measured motion so): once fully faded in, the fast joint shows the
   // candidate of this very frame, the other lags behind by the filter (smoothing_s).
   Setup s;
-  IntegratorConfig config;
-  config.crossfade_s = 0.1f;
-  config.fade_in_s = 0.1f;
-  config.smoothing_s = 0.1f;
-  Integrator<> integrator(s.skeleton, nullptr, nullptr, config);
+  Integrator<> integrator(s.skeleton, nullptr, nullptr, timed(0.1f, 0.1f, 0.1f));
   const FastAndSlow elbows(s.skeleton);
   const std::size_t fast = elbows.fast, slow = elbows.slow;
   const std::array<bool, kMaxJoints>& fast_fade = elbows.fast_fade;

@@ -27,10 +27,13 @@
 //     that is as current as the measurement (fade_in_fast: the joint's own estimate, a
 //     flip turned back, legs exchanged back) is not filtered: it moves with the
 //     measurement, and the filter's lag would be all its error.
-//   * Plausible output. Joints with w > 0 are clamped into the LimitTable; when the
-//     composed pose penetrates the body model deeper than the measured joints alone
-//     explain, the Integrator tries the candidates one by one (in cost order) and
-//     keeps the first that does not penetrate (or the least penetrating).
+//   * Plausible output. Joints with w > 0 are clamped into the LimitTable, except those
+//     whose replacement is as current as the measurement (fade_in_fast): a joint's own
+//     estimate is this person's motion, which generic limits would bend, as they never
+//     bend a trusted measurement. When the composed pose penetrates the body model
+//     deeper than the measured joints alone explain, the Integrator tries the candidates
+//     one by one (in cost order) and keeps the first that does not penetrate (or the
+//     least penetrating).
 //   * Measured joints pass through. Where w == 0 the output rotation IS the measured
 //     rotation (bit-identical): keeping what was measured is the point of the method.
 //
@@ -68,7 +71,8 @@ struct IntegratorConfig {
   /// Time constant of the first-order filter on replacement rotations, seconds. 0 = off.
   /// Not applied to the joints of IntegratorInput::fade_in_fast (see the header comment).
   float smoothing_s = 0.06f;
-  /// Clamp joints that show (part of) a replacement into the LimitTable.
+  /// Clamp joints that show (part of) a replacement into the LimitTable (not the joints of
+  /// IntegratorInput::fade_in_fast: see the header comment).
   bool clamp_to_limits = true;
   /// Penetration depth (m) above which a composed pose counts as self-penetrating.
   float penetration_tolerance_m = 0.01f;
@@ -91,8 +95,9 @@ struct IntegratorInput {
   const Pose* const* candidates = nullptr;
   int candidate_count = 0;
   /// Optional, per joint: the replacement is as current as the measurement (e.g. its own
-  /// low-passed value): it fades in over crossfade_s instead of fade_in_s and is not
-  /// low-pass filtered (smoothing_s). nullptr = every joint fades in over fade_in_s, filtered.
+  /// low-passed value): it fades in over crossfade_s instead of fade_in_s and is neither
+  /// low-pass filtered (smoothing_s) nor clamped into the limits. nullptr = every joint fades
+  /// in over fade_in_s, filtered and clamped.
   const std::array<bool, kMaxJoints>* fade_in_fast = nullptr;
   /// Optional, per joint: the fault was seen late (a jitter burst is recognised a few
   /// frames into it), so the last trusted measurement is already part of it; on the first
@@ -200,7 +205,7 @@ void Integrator<Limits, Body>::compose(const IntegratorInput& in, const Pose* ca
       target = filtering_[ju] ? filtered_[ju] : source;
     }
     glm::quat shown = w >= 1.f ? target : math::slerp(source, target, w);
-    if (limits_ && config_.clamp_to_limits) shown = limits_->clamp(j, shown);
+    if (limits_ && config_.clamp_to_limits && !current(in, ju)) shown = limits_->clamp(j, shown);
     out.local_rotations[ju] = shown;
   }
 }
