@@ -139,7 +139,7 @@ class Integrator {
   static bool from_measurement(const IntegratorInput& in, std::size_t j) noexcept {
     return trusted(in, j) || ((*in.measured_valid)[j] && in.doubtful && (*in.doubtful)[j]);
   }
-  /// The replacement is as current as the measurement: not filtered.
+  /// The replacement is as current as the measurement: neither filtered nor clamped.
   static bool current(const IntegratorInput& in, std::size_t j) noexcept { return in.fade_in_fast && (*in.fade_in_fast)[j]; }
   float penetration(const Pose& pose) const noexcept;
 
