@@ -801,7 +801,7 @@ struct Robustness {
   double worst_clean_mm = 0, worst_clean_s = 0; // the worst clean frame, and where
   std::string worst_clean_clip;
   long long far_frames = 0, far_flagged = 0;    // frames farther than --far-s from every fault; with a flagged joint
-  std::array<long long, 6> far_by_cue{};        // far frames with a joint flagged by each Cue (index = Cue)
+  std::array<long long, kCues> far_by_cue{};    // far frames with a joint flagged by each Cue (index = Cue)
   std::vector<double> release_s;                // per event: data right again -> every joint of the event's limbs trusted
   std::array<std::vector<double>, kTypes> release_type_s;
   long long release_censored = 0;               // events whose flags outlasted the next fault or the clip

@@ -842,7 +842,7 @@ void JointConfidence<Limits>::record_flip(int j, const glm::quat& q, const glm::
   // (ConfidenceLabels::flipped). Any other jump this large is held for jump_latch_max_s.
   // Recorded only out of a trusted rotation (flip_latch).
   const math::SwingTwist st = math::swing_twist(d, bone_axis_[ju]);
-  roll_flip_[ju] = was_confident_[ju] && math::angle(st.swing) < 0.25f * step;
+  roll_flip_[ju] = math::angle(st.swing) < 0.25f * step;
   flip_twist_[ju] = st.twist;
   flip_at_s_[ju] = now;
   follows_parent_flip(j, q, step, now);
@@ -866,7 +866,7 @@ void JointConfidence<Limits>::follows_parent_flip(int j, const glm::quat& q, flo
       latch_step_rad_[static_cast<std::size_t>(p)] > 0.f) {
     const auto pu = static_cast<std::size_t>(p);
     const glm::quat before = latch_from_[pu] * prev_rotation_[ju], after = latch_from_[pu] * flip_step_[pu] * q;
-    follows_parent_[ju] = was_confident_[ju] && math::geodesic_angle(before, after) < 0.25f * step;
+    follows_parent_[ju] = math::geodesic_angle(before, after) < 0.25f * step;
     roll_flip_[ju] = roll_flip_[ju] || follows_parent_[ju];
   }
 }
