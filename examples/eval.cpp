@@ -61,7 +61,7 @@ const char* const kUsage =
     "         [--subjects S1,S2,...] [--max-clip-seconds S] [--max-clips-per-subject N] [--no-kinect] [--faults-on DIR]\n"
     "         [--seed N] [--events-per-second R] [--faults TYPE[:WEIGHT],...] [--min-duration S] [--max-duration S]\n"
     "         [--gap S] [--lead-in S] [--jitter-deg D] [--hyperextension-deg MIN,MAX] [--twist-flip-deg MIN,MAX]\n"
-    "         [--twist-flip-global] [--corrupt-threshold-deg D] [--drop-frames P] [--rom-threshold-deg D] [--penetration-threshold-m M]\n"
+    "         [--twist-flip-global] [--corrupt-threshold-deg D] [--drop-frames P] [--onset S] [--rom-threshold-deg D] [--penetration-threshold-m M]\n"
     "         [--holt SMOOTHING,CORRECTION,PREDICTION,JITTER_M,MAX_DEVIATION_M] [--one-euro MINCUTOFF,BETA,DCUTOFF]\n"
     "         [--search-work-limit N] [--rate HZ] [--oracle-labels] [--trace CLIP] [--quiet] [--help] [--version]\n"
     "fault types: dropout inferred_wrong fold_into_body hyperextension left_right_swap jitter_burst twist_flip frozen\n";
@@ -202,6 +202,7 @@ Options parse_options(int argc, char** argv) {
     } else if (a == "--twist-flip-global") o.faults.twist_flip_keeps_children = true;
     else if (a == "--corrupt-threshold-deg") o.faults.corrupt_threshold_rad = deg(parse_number(a, value()));
     else if (a == "--drop-frames") o.faults.drop_frame_probability = parse_number(a, value());
+    else if (a == "--onset") o.faults.onset_s = parse_number(a, value());
     else if (a == "--rom-threshold-deg") o.rom_threshold_rad = deg(parse_number(a, value()));
     else if (a == "--penetration-threshold-m") o.penetration_threshold_m = static_cast<float>(parse_number(a, value()));
     else if (a == "--holt") {
@@ -239,6 +240,7 @@ Options parse_options(int argc, char** argv) {
   if (f.events_per_second < 0 || f.min_duration_s <= 0 || f.max_duration_s < f.min_duration_s || f.gap_s < 0 || f.lead_in_s < 0)
     throw UsageError{"fault timing: need events >= 0, 0 < min-duration <= max-duration, gap >= 0, lead-in >= 0"};
   if (f.drop_frame_probability < 0 || f.drop_frame_probability >= 1) throw UsageError{"--drop-frames: expected 0 <= P < 1"};
+  if (!(f.onset_s >= 0 && f.onset_s <= 10)) throw UsageError{"--onset: expected 0 <= S <= 10 seconds"};
   if (o.holt.smoothing < 0 || o.holt.smoothing > 1 || o.holt.correction < 0 || o.holt.correction > 1 || o.holt.prediction < 0 ||
       o.holt.jitter_radius_m < 0 || o.holt.max_deviation_radius_m < 0)
     throw UsageError{"--holt: smoothing, correction in [0, 1]; prediction, radii >= 0"};
@@ -1494,7 +1496,8 @@ Report write_report(const Options& o, const Context& cx, const Results& r, const
      << Numbers::fmt(o.faults.twist_flip_max_rad * kRadToDeg, 0)
      << (o.faults.twist_flip_keeps_children ? " deg (global: children turned back, joint centres kept)" : " deg")
      << ", dropped frames "
-     << Numbers::fmt(o.faults.drop_frame_probability, 3) << "; types:";
+     << Numbers::fmt(o.faults.drop_frame_probability, 3) << ", onset " << Numbers::fmt(o.faults.onset_s, 2)
+     << " s (folds, hyperextensions, jitter and inferred guesses grow in and fade out over it); types:";
   for (int k = 0; k < kTypes; ++k)
     if (o.faults.enabled[static_cast<std::size_t>(k)]) md << " " << type_name(k) << "(" << Numbers::fmt(o.faults.weight[static_cast<std::size_t>(k)], 1) << ")";
   md << ".\n\n";

@@ -241,6 +241,57 @@ TEST_CASE("A global twist flip keeps every joint centre and marks the turned-bac
   }
 }
 
+TEST_CASE("Gradual faults grow out of the truth over onset_s and fade back", "[faults]") {
+  // onset_s changes the shape of folds, hyperextensions, jitter and inferred guesses only:
+  // the same events, the sudden fault's value in the middle, slerped from the truth at the
+  // ends; dropouts, freezes, swaps and flips stay events between two frames.
+  const Motion m = cmu_walk();
+  const double dt = m.frame_time_s;
+  for (int k = 0; k < eval::kFaultTypeCount; ++k) {
+    const auto type = static_cast<eval::FaultType>(k);
+    INFO(eval::to_string(type));
+    eval::FaultConfig cfg = only(type);
+    const eval::FaultedSequence sudden = eval::inject_faults(m, cfg, 300 + static_cast<std::uint64_t>(k));
+    cfg.onset_s = 0.3;
+    const eval::FaultedSequence gradual = eval::inject_faults(m, cfg, 300 + static_cast<std::uint64_t>(k));
+    REQUIRE(!sudden.events.empty());
+    REQUIRE(gradual.events.size() == sudden.events.size());
+    REQUIRE(gradual.frames.size() == sudden.frames.size());
+    const bool grows = type == eval::FaultType::fold_into_body || type == eval::FaultType::hyperextension ||
+                       type == eval::FaultType::jitter_burst || type == eval::FaultType::inferred_wrong;
+    int ramp_frames = 0;
+    for (std::size_t e = 0; e < sudden.events.size(); ++e) {
+      const eval::FaultEvent& a = sudden.events[e];
+      const eval::FaultEvent& b = gradual.events[e];
+      REQUIRE(a.first_frame == b.first_frame);
+      REQUIRE(a.frame_count == b.frame_count);
+      REQUIRE(a.joints == b.joints);
+      for (int f = a.first_frame; f < a.first_frame + a.frame_count; ++f) {
+        const auto fu = static_cast<std::size_t>(f);
+        const double in = (f - a.first_frame + 1) * dt, left = (a.first_frame + a.frame_count - f) * dt;
+        const float w = grows ? static_cast<float>(std::min(1.0, std::min(in, left) / 0.3)) : 1.f;
+        ramp_frames += w < 1.f;
+        for (int j : a.joints) {
+          const auto ju = static_cast<std::size_t>(j);
+          const glm::quat& truth = m.frames[fu].local_rotations[ju];
+          const glm::quat expected = math::slerp(truth, sudden.frames[fu].pose.local_rotations[ju], w);
+          CHECK(math::geodesic_angle(gradual.frames[fu].pose.local_rotations[ju], expected) < 1e-4f);
+          CHECK(gradual.frames[fu].state[ju] == sudden.frames[fu].state[ju]);
+          const float dev = math::geodesic_angle(gradual.frames[fu].pose.local_rotations[ju], truth);
+          CHECK(dev <= w * math::geodesic_angle(sudden.frames[fu].pose.local_rotations[ju], truth) + 1e-3f);
+        }
+      }
+    }
+    CHECK((ramp_frames > 0) == grows);
+    // outside the events nothing changes
+    for (std::size_t f = 0; f < sudden.frames.size(); ++f)
+      if (std::all_of(sudden.fault_of[f].begin(), sudden.fault_of[f].end(), [](std::int8_t t) { return t < 0; }))
+        for (int j = 0; j < m.skeleton.joint_count(); ++j)
+          CHECK(math::geodesic_angle(gradual.frames[f].pose.local_rotations[static_cast<std::size_t>(j)],
+                                     sudden.frames[f].pose.local_rotations[static_cast<std::size_t>(j)]) == 0.f);
+  }
+}
+
 TEST_CASE("Dropped frames leave real gaps in the time stamps", "[faults]") {
   const Motion m = cmu_walk();
   eval::FaultConfig cfg;

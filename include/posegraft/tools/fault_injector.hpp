@@ -36,7 +36,8 @@
 //                   marked tracked: the limb's local rotations hold their onset value.
 // Events are placed by a Poisson process (config.events_per_second), never overlap, and
 // last config.min_duration_s .. max_duration_s. Optionally frames are dropped (sensor
-// frame drops: the time steps in the output then vary).
+// frame drops: the time steps in the output then vary), and folds, hyperextensions, jitter
+// and inferred guesses grow in and fade out over config.onset_s instead of snapping.
 //
 // Ground truth: corrupted[t][j] is true when joint j of output frame t is missing, or its
 // local rotation differs from the truth by more than corrupt_threshold_rad (the value a
@@ -117,6 +118,12 @@ struct FaultConfig {
   float corrupt_threshold_rad = 0.1745f;   // 10 degrees
   /// Probability that a sensor frame is dropped (never in an event's first frame).
   double drop_frame_probability = 0.0;
+  /// Gradual faults, seconds: a fold, a hyperextension, a jitter burst and an inferred guess
+  /// grow out of the truth over their first onset_s (slerp, linear in time) and fade back
+  /// over their last, as a tracker that drifts off and back rather than snapping (an arm
+  /// merging into the trunk as it nears it). 0: they start and end in one frame. Dropouts,
+  /// freezes, swaps and flips are events between two frames either way.
+  double onset_s = 0.0;
 
   FaultConfig() noexcept {
     enabled.fill(true);
@@ -392,6 +399,20 @@ inline FaultedSequence inject_faults(const Motion& truth, const FaultConfig& cfg
         break;
       }
     }
+    const bool gradual = type == FaultType::fold_into_body || type == FaultType::hyperextension ||
+                         type == FaultType::jitter_burst || type == FaultType::inferred_wrong;
+    if (applied && gradual && cfg.onset_s > 0.0)
+      for (int f = first; f < first + count; ++f) {
+        // share of the fault in frame f: rises over the first onset_s, falls over the last
+        const double in = (f - first + 1) * dt, left = (first + count - f) * dt;
+        const float w = static_cast<float>(std::min(1.0, std::min(in, left) / cfg.onset_s));
+        if (w >= 1.f) continue;
+        const auto fu = static_cast<std::size_t>(f);
+        for (int j : ev.joints) {
+          const auto ju = static_cast<std::size_t>(j);
+          poses[fu].local_rotations[ju] = math::slerp(truth.frames[fu].local_rotations[ju], poses[fu].local_rotations[ju], w);
+        }
+      }
     if (applied) out.events.push_back(std::move(ev));
     t += len_s + cfg.gap_s;
   }
