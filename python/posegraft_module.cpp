@@ -865,6 +865,8 @@ PYBIND11_MODULE(posegraft, m) {
   POSEGRAFT_FIELD(blend_softness, "How evenly the top_k matches are averaged.");
   POSEGRAFT_FIELD(noisy_smoothing_s, "Time constant of a noisy joint's low-passed measurement; 0 = off.");
   POSEGRAFT_FIELD(noisy_history_weight, "Share of the stream's history in a noisy joint's estimate (0..1).");
+  POSEGRAFT_FIELD(fade_back_speed_quantile,
+                  "Quantile of each joint's speed in the database at which a joint trusted again closes on its measurement at least (0..1; 0 = crossfade_s alone).");
   POSEGRAFT_FIELD(undo_leg_swap, "Exchange swapped legs back.");
   POSEGRAFT_FIELD(turn_flips_back, "Turn a roll flip back in place instead of taking the joint from the database.");
   POSEGRAFT_FIELD(knee_bend_test, "Judge the knees' hinge bend.");

@@ -118,6 +118,81 @@ TEST_CASE("A switch cross-fades: no joint moves more per frame than the fade all
   CHECK(frames_to_return == 4);
 }
 
+TEST_CASE("fade_back_speed_rad_s: the way back closes the gap at least at the joint's speed", "[integrator]") {
+  // Two elbows replaced by a candidate 86 degrees away, then trusted again while the
+  // measurement moves on: the right one fades back over crossfade_s alone (speed 0), the
+  // left one at 20 rad/s, i.e. its shown offset from the measurement shrinks by at least
+  // 20 rad/s x dt per frame -- and never more slowly than crossfade_s allows.
+  Setup s;
+  IntegratorConfig config = IntegratorConfig();
+  config.crossfade_s = 0.15f;
+  config.fade_in_s = 0.1f;
+  config.smoothing_s = 0.f;
+  const std::size_t fast = static_cast<std::size_t>(s.skeleton.index_of("ElbowLeft"));
+  const std::size_t slow = static_cast<std::size_t>(s.skeleton.index_of("ElbowRight"));
+  config.fade_back_speed_rad_s[fast] = 20.f;
+  Integrator<> integrator(s.skeleton, nullptr, nullptr, config);
+  Pose candidate(s.skeleton.joint_count());
+  for (std::size_t j : {fast, slow}) candidate.local_rotations[j] = math::from_axis_angle(glm::vec3(0, 1, 0), 1.5f);
+  const Pose* candidates[] = {&candidate};
+  std::array<float, kMaxJoints> weight{};
+  const double dt = 1.0 / 30.0;
+  float last_offset[2] = {0.f, 0.f};
+  int back_frames[2] = {0, 0};
+  for (int f = 0; f < 40; ++f) {
+    Pose measured(s.skeleton.joint_count());
+    for (std::size_t j : {fast, slow}) measured.local_rotations[j] = math::from_axis_angle(glm::vec3(1, 0, 0), 0.02f * f);  // moving on
+    s.replace.fill(false);
+    s.replace[fast] = s.replace[slow] = f < 10;
+    Pose out;
+    integrator.integrate(s.input(measured, candidates, f < 10 ? 1 : 0, dt), out, weight);
+    for (int k = 0; k < 2; ++k) {
+      const std::size_t j = k == 0 ? fast : slow;
+      const float offset = math::geodesic_angle(out.local_rotations[j], measured.local_rotations[j]);
+      if (f >= 10) {
+        back_frames[k] += weight[j] > 0.f;
+        if (k == 0) CHECK(offset <= std::max(0.f, last_offset[k] - 20.f * static_cast<float>(dt)) + 0.03f);  // + the measurement's own step
+        CHECK(offset <= last_offset[k] + 0.03f);
+      }
+      last_offset[k] = offset;
+    }
+  }
+  // crossfade_s alone: 0.15 s = 4.5 frames, 4 of them show part of the replacement; at
+  // 20 rad/s the 86-degree gap closes in 1.5 / (20 / 30) = 2.25 frames, 2 of them partly
+  CHECK(back_frames[1] == 4);
+  CHECK(back_frames[0] == 2);
+  CHECK(weight[fast] == 0.f);
+}
+
+TEST_CASE("fade_back_speed_rad_s: a small gap closes in one frame, a large one at the speed", "[integrator]") {
+  for (const float gap : {0.1f, 2.0f}) {
+    INFO("gap " << gap << " rad");
+    Setup s;
+    IntegratorConfig config;
+    config.crossfade_s = 1.0f;  // slow on purpose: the speed decides
+    config.fade_in_s = 0.f;
+    config.smoothing_s = 0.f;
+    const std::size_t j = static_cast<std::size_t>(s.skeleton.index_of("ElbowLeft"));
+    config.fade_back_speed_rad_s[j] = 6.f;  // 0.2 rad per frame at 30 Hz
+    Integrator<> integrator(s.skeleton, nullptr, nullptr, config);
+    Pose candidate(s.skeleton.joint_count());
+    candidate.local_rotations[j] = math::from_axis_angle(glm::vec3(0, 0, 1), gap);
+    const Pose* candidates[] = {&candidate};
+    const Pose measured(s.skeleton.joint_count());
+    std::array<float, kMaxJoints> weight{};
+    int back = 0;
+    for (int f = 0; f < 30; ++f) {
+      s.replace.fill(false);
+      s.replace[j] = f < 5;
+      Pose out;
+      integrator.integrate(s.input(measured, candidates, f < 5 ? 1 : 0, 1.0 / 30.0), out, weight);
+      if (f >= 5) back += weight[j] > 0.f;
+    }
+    // frames still showing part of the replacement after the switch back
+    CHECK(back == (gap < 0.2f ? 0 : static_cast<int>(std::ceil(gap / 0.2f)) - 1));
+  }
+}
+
 /// An IntegratorConfig with these fade and filter times (seconds).
 IntegratorConfig timed(float crossfade_s, float fade_in_s, float smoothing_s) {
   IntegratorConfig config;

@@ -306,7 +306,13 @@ void record(const PipelineOutput& out, int n, const std::array<bool, kMaxJoints>
 bool same_output(const FrameRecord& a, const FrameRecord& b, int n, int* joint) {
   for (int j = 0; j < n; ++j) {
     const auto ju = static_cast<std::size_t>(j);
-    const bool measured = b.replacement_weight[ju] <= 0.f;
+    // Compared where both show the measurement. With equal labels a joint may still be
+    // fading back in one of them: the fade back closes the gap to the measurement at the
+    // joint's speed (IntegratorConfig::fade_back_speed_rad_s), so its length depends on how
+    // far the replacement was, and the two streams' replacements differ (the abused one's
+    // history misses the burst). The Integrator ends every fade back within crossfade_s
+    // (tests/test_integrator.cpp).
+    const bool measured = b.replacement_weight[ju] <= 0.f && a.replacement_weight[ju] <= 0.f;
     if (a.label[ju] != b.label[ju] || (measured && math::geodesic_angle(a.rotation[ju], b.rotation[ju]) > 1e-3f)) {
       *joint = j;
       return false;

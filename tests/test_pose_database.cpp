@@ -173,6 +173,75 @@ TEST_CASE("Root handling remove_tilt makes the root constant", "[database]") {
   CHECK(math::angle(db.constant_rotation(0)) == 0.f);
 }
 
+namespace {
+
+/// A Kinect v2 motion at `rate_hz`: ElbowLeft turning at 3 rad/s throughout, KneeLeft
+/// still for the first half and turning at 6 rad/s in the second.
+Motion turning_joints(double rate_hz, double seconds) {
+  Motion m;
+  m.skeleton = layouts::kinect_v2();
+  m.frame_time_s = 1.0 / rate_hz;
+  const int elbow = m.skeleton.index_of("ElbowLeft"), knee = m.skeleton.index_of("KneeLeft");
+  const int frames = static_cast<int>(std::lround(seconds * rate_hz));
+  for (int f = 0; f < frames; ++f) {
+    const double t = f / rate_hz;
+    Pose p(m.skeleton.joint_count());
+    p.local_rotations[static_cast<std::size_t>(elbow)] = math::from_axis_angle(glm::vec3(0, 0, 1), static_cast<float>(3.0 * t));
+    const double k = t < seconds / 2 ? 0.0 : 6.0 * (t - seconds / 2);
+    p.local_rotations[static_cast<std::size_t>(knee)] = math::from_axis_angle(glm::vec3(1, 0, 0), static_cast<float>(k));
+    m.frames.push_back(p);
+  }
+  return m;
+}
+
+}  // namespace
+
+TEST_CASE("joint_speed_quantiles: each joint's speed in the database's own motion, at any rate", "[database]") {
+  const Skeleton k = layouts::kinect_v2();
+  const auto elbow = static_cast<std::size_t>(k.index_of("ElbowLeft")), knee = static_cast<std::size_t>(k.index_of("KneeLeft"));
+  const auto elbow_r = static_cast<std::size_t>(k.index_of("ElbowRight")), head = static_cast<std::size_t>(k.index_of("Head"));
+  for (const double rate : {30.0, 120.0}) {
+    INFO(rate << " Hz");
+    DatabaseOptions o;
+    o.frame_rate_hz = 0.0;  // keep the motion's rate: the database reports it
+    const PoseDatabase db = PoseDatabase::build(k, {turning_joints(rate, 4.0)}, o);
+    CHECK(db.options().frame_rate_hz == Approx(rate));
+    const std::array<float, kMaxJoints> q99 = db.joint_speed_quantiles(0.99, 1.0 / 30.0);
+    const std::array<float, kMaxJoints> q25 = db.joint_speed_quantiles(0.25, 1.0 / 30.0);
+    CHECK(q99[elbow] == Approx(3.0).epsilon(1e-3));
+    CHECK(q99[elbow_r] == Approx(3.0).epsilon(1e-3));  // the mirror image's elbow
+    CHECK(q99[knee] == Approx(6.0).epsilon(1e-3));
+    CHECK(q25[knee] == Approx(0.0).margin(1e-4));       // still for half the time
+    CHECK(q99[head] == 0.f);
+  }
+  // no common rate: nothing to measure speeds with
+  DatabaseOptions o;
+  o.frame_rate_hz = 0.0;
+  const PoseDatabase mixed = PoseDatabase::build(k, {turning_joints(30.0, 2.0), turning_joints(60.0, 2.0)}, o);
+  CHECK(mixed.options().frame_rate_hz == 0.0);
+  CHECK(mixed.joint_speed_quantiles(0.99, 1.0 / 30.0)[elbow] == 0.f);
+  // a resampling build has that rate
+  o.frame_rate_hz = 30.0;
+  CHECK(PoseDatabase::build(k, {turning_joints(60.0, 2.0)}, o).options().frame_rate_hz == 30.0);
+}
+
+TEST_CASE("joint_speed_quantiles against a brute-force count on real clips", "[database]") {
+  const PoseDatabase& db = small_db();  // 30 Hz, mirrored
+  const double baseline = 2.0 / 30.0;   // two successor steps
+  const std::array<float, kMaxJoints> q = db.joint_speed_quantiles(0.9, baseline);
+  for (int j = 0; j < db.joint_count(); ++j) {
+    std::vector<float> v;
+    for (int i = 0; i < db.sample_count(); ++i) {
+      const int a = db.successor(i);
+      const int b = a < 0 ? -1 : db.successor(a);
+      if (b >= 0) v.push_back(math::geodesic_angle(db.sample_rotations(i)[j], db.sample_rotations(b)[j]) / static_cast<float>(baseline));
+    }
+    std::sort(v.begin(), v.end());
+    INFO(db.skeleton().joint_name(j));
+    CHECK(q[static_cast<std::size_t>(j)] == v[static_cast<std::size_t>(0.9 * static_cast<double>(v.size()))]);
+  }
+}
+
 TEST_CASE("Build rejects motions of another skeleton", "[database]") {
   const Motion cmu = io::read_bvh(kCmu + "09_01.bvh").motion;
   CHECK_THROWS_WITH(PoseDatabase::build(layouts::kinect_v2(), {cmu}), Catch::Contains("retarget it first"));

@@ -482,7 +482,9 @@ TEST_CASE("posegraft-repair --offline repairs a gap from both sides; labels and 
   Workspace w;
   const io::BvhFile in = io::read_bvh(w.input.string());
   std::string states = "frame,joint,state\n";
-  for (int f = 100; f < 160; ++f) states += std::to_string(f) + ",lForeArm,missing\n";
+  // frames 200-259 (1.7 s into 07_01 at 120 fps, 0.5 s missing); at frames 100-159, where the live replacement
+  // is already within 1.7 mm, offline is no better (docs/pipeline.md, "Offline repair")
+  for (int f = 200; f < 260; ++f) states += std::to_string(f) + ",lForeArm,missing\n";
   const fs::path states_path = w.dir / "states.csv";
   w.write(states_path, states);
   const std::string args = w.base() + " --states \"" + states_path.string() + "\"";
@@ -500,12 +502,12 @@ TEST_CASE("posegraft-repair --offline repairs a gap from both sides; labels and 
   const Skeleton& s = in.motion.skeleton;
   // the gap and the fade back after it (the elbow and, under it, the hand; the input is
   // the truth, its elbow only reported missing) come closer to the truth from both sides
-  const double live_gap = mean_error_mm(s, a, in.motion, 100, 175), off_gap = mean_error_mm(s, b, in.motion, 100, 175);
+  const double live_gap = mean_error_mm(s, a, in.motion, 200, 275), off_gap = mean_error_mm(s, b, in.motion, 200, 275);
   INFO("gap and fade back: live " << live_gap << " mm, offline " << off_gap << " mm");
   CHECK(off_gap < live_gap);
   // after the gap the offline output is the measurement again at once (no fade back)
-  CHECK(mean_error_mm(s, b, in.motion, 175, in.motion.frame_count()) < 0.01);
-  CHECK(mean_error_mm(s, b, in.motion, 160, 175) < mean_error_mm(s, a, in.motion, 160, 175));
+  CHECK(mean_error_mm(s, b, in.motion, 275, in.motion.frame_count()) < 0.01);
+  CHECK(mean_error_mm(s, b, in.motion, 260, 275) < mean_error_mm(s, a, in.motion, 260, 275));
 }
 
 TEST_CASE("posegraft-repair: a Kinect v2 CSV given without its format gets the option that reads it", "[cli]") {

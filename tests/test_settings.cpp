@@ -149,6 +149,9 @@ TEST_CASE("PipelineConfig::validate names each field out of range", "[settings]"
           {"integrator.crossfade_s", [](PipelineConfig& c) { c.integrator.crossfade_s = -1.f; }},
           {"integrator.fade_in_s", [](PipelineConfig& c) { c.integrator.fade_in_s = -1.f; }},
           {"integrator.max_dt_s", [](PipelineConfig& c) { c.integrator.max_dt_s = 0.f; }},
+          {"integrator.fade_back_speed_rad_s[2]", [](PipelineConfig& c) { c.integrator.fade_back_speed_rad_s[2] = -1.f; }},
+          {"fade_back_speed_quantile", [](PipelineConfig& c) { c.fade_back_speed_quantile = 1.5f; }},
+          {"fade_back_speed_quantile", [](PipelineConfig& c) { c.fade_back_speed_quantile = -0.1f; }},
           {"confidence.sensor_confidence_min", [](PipelineConfig& c) { c.confidence.sensor_confidence_min = 2.f; }},
           {"confidence.max_dt_s", [](PipelineConfig& c) { c.confidence.max_dt_s = c.confidence.min_dt_s; }},
           {"confidence.speed_max_rad_s", [](PipelineConfig& c) { c.confidence.speed_max_rad_s = -1.f; }},
@@ -185,6 +188,25 @@ TEST_CASE("The bend tests do not rewrite the user's config", "[settings]") {
   // what stage 1 runs is derived beside it: the hinges judged by their bend
   CHECK(model.confidence().config().range_of_motion_enabled);
   CHECK(model.confidence().config().range_of_motion_hinge_bend_only);
+}
+
+TEST_CASE("The fade-back speeds come from the database, beside the user's config", "[settings]") {
+  const pipeline_pool::HeldOut& h = held_out();
+  const PipelineModel<> model(h.database, h.limits);
+  const PipelineConfig given;
+  CHECK(model.config().integrator.fade_back_speed_rad_s == given.integrator.fade_back_speed_rad_s);  // as given: zeros
+  const std::array<float, kMaxJoints> expected =
+      h.database.joint_speed_quantiles(given.fade_back_speed_quantile, given.confidence.continuity_baseline_s);
+  CHECK(model.integrator_config().fade_back_speed_rad_s == expected);
+  int moving = 0;
+  for (int j = 0; j < h.database.skeleton().joint_count(); ++j) moving += expected[static_cast<std::size_t>(j)] > 1.f;
+  CHECK(moving >= 10);  // the limbs and the spine move faster than 1 rad/s in 1 % of the frames
+  // quantile 0: the integrator's own speeds, whatever they are
+  PipelineConfig mine;
+  mine.fade_back_speed_quantile = 0.f;
+  mine.integrator.fade_back_speed_rad_s[3] = 7.f;
+  const PipelineModel<> own(h.database, h.limits, mine);
+  CHECK(own.integrator_config().fade_back_speed_rad_s == mine.integrator.fade_back_speed_rad_s);
 }
 
 TEST_CASE("Settings::paper() runs the paper's method: each extension off", "[settings]") {

@@ -8,7 +8,11 @@
 //     1 = replaced) that moves towards its target by dt / fade_in_s per frame into a
 //     replacement and by dt / crossfade_s per frame back to the measurement, so a
 //     switch is a linear cross-fade over fade_in_s (default 0.5 s) or crossfade_s
-//     (default 0.15 s). The rotation shown is slerp(source, replacement, w), where source is
+//     (default 0.15 s), or faster on the way back when fade_back_speed_rad_s says how
+//     fast the joint moves (the gap to the measurement then closes at least at that
+//     speed: a correction no faster than the joint's own motion shows as motion, and a
+//     replacement that no longer applies is not shown longer than that takes). The
+//     rotation shown is slerp(source, replacement, w), where source is
 //     the measured rotation while the joint is trusted (replace == false: the fade
 //     back to the measurement), and otherwise the last rotation it had while it was
 //     both valid and trusted, held fixed. A joint that is replaced because its
@@ -64,6 +68,13 @@ struct IntegratorConfig {
   /// Duration of the cross-fade from a replacement back to the measurement once the
   /// joint is trusted again, seconds. 0 = switch at once.
   float crossfade_s = 0.15f;
+  /// Per joint, the least angular speed (rad/s) at which the shown rotation closes on the
+  /// trusted measurement during that cross-fade: the weight falls by the larger of
+  /// dt / crossfade_s and speed x dt / gap, gap the angle between the measurement and
+  /// the replacement being faded out (the shown rotation is slerp(measurement,
+  /// replacement, w), w x gap from the measurement). 0 = over crossfade_s alone. The
+  /// Pipeline fills it from the database's own motion (PipelineConfig::fade_back_speed_quantile).
+  std::array<float, kMaxJoints> fade_back_speed_rad_s{};
   /// Duration of the fade from the joint's last trusted rotation (held) into the
   /// replacement, seconds. 0 = switch at once. See the header comment for why this
   /// is longer than crossfade_s.
@@ -241,7 +252,15 @@ int Integrator<Limits, Body>::integrate(const IntegratorInput& in, Pose& out,
     } else if (w < target) {
       w = std::min(target, w + (in.fade_in_fast && (*in.fade_in_fast)[ju] ? step_out : step_in));
     } else if (w > target) {
-      w = std::max(target, w - step_out);
+      float step = step_out;
+      const float speed = config_.fade_back_speed_rad_s[ju];
+      if (speed > 0.f && filtering_[ju] && from_measurement(in, ju)) {
+        // shown: slerp(measurement, replacement, w), w x gap from the measurement; that
+        // offset shrinks by speed x dt at least
+        const float gap = math::geodesic_angle(in.measured->local_rotations[ju], filtered_[ju]);
+        if (gap > 0.f) step = std::max(step, speed * dt / gap);
+      }
+      w = std::max(target, w - step);
     }
     if (w > 0.f) any_replaced = true;
     if (w <= 0.f) filtering_[ju] = false;

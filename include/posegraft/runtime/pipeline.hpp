@@ -156,6 +156,16 @@ struct PipelineConfig {
   /// noise around the motion averages out, while a database pose of other people does
   /// not know this person's motion. 0 = off (the database, as for every other low joint).
   float noisy_smoothing_s = 0.1f;
+  /// After a replacement, a joint trusted again closes the gap to its measurement at least
+  /// as fast as this quantile of the joint's angular speed in the database's own motion
+  /// (PoseDatabase::joint_speed_quantiles over confidence.continuity_baseline_s; it fills
+  /// IntegratorConfig::fade_back_speed_rad_s, not crossfade_s, which stays the longest
+  /// fade back): a correction no faster than people move that joint shows as motion,
+  /// while a replacement that no longer applies is not shown longer than that takes.
+  /// 0.99: a speed the joint reaches in 1 % of the database's frames. 0 = the
+  /// integrator's own fade_back_speed_rad_s as given (zeros: crossfade_s alone).
+  /// Measured in docs/pipeline.md, "Fading back at the joint's speed".
+  float fade_back_speed_quantile = 0.99f;
   /// Share of the stream's history in a noisy joint's estimate: the low-passed measurement
   /// slerped this far towards the rotation of the best history frame (history_frames),
   /// two estimates of the same rotation with independent errors, trusted equally (measured
@@ -275,6 +285,9 @@ class PipelineModel {
   const CapsuleBody& body() const noexcept { return state_->confidence.body(); }
   /// The one search index the pipelines' solvers share.
   const std::shared_ptr<const Search>& search() const noexcept { return state_->search; }
+  /// The IntegratorConfig every pipeline runs: config().integrator, with
+  /// fade_back_speed_rad_s from the database when config().fade_back_speed_quantile > 0.
+  const IntegratorConfig& integrator_config() const noexcept { return state_->integrator; }
 
  private:
   struct State {
@@ -282,6 +295,7 @@ class PipelineModel {
     PipelineConfig config;
     Confidence confidence;
     std::shared_ptr<const Search> search;
+    IntegratorConfig integrator;  // config.integrator with fade_back_speed_quantile applied
   };
   /// The ConfidenceConfig stage 1 runs: config.confidence, and while its range-of-motion
   /// cue is off, the cue on for the hinges that knee_bend_test / elbow_bend_test name
@@ -480,7 +494,10 @@ template <class Components>
 PipelineModel<Components>::PipelineModel(const Database& database, Limits limits, PipelineConfig config) {
   Confidence confidence(database.skeleton(), std::move(limits), with_knee_bend_test(database.skeleton(), checked(config)));
   auto search = std::make_shared<const Search>(database);
-  state_ = std::make_shared<const State>(State{&database, std::move(config), std::move(confidence), std::move(search)});
+  IntegratorConfig integrator = config.integrator;
+  if (config.fade_back_speed_quantile > 0.f)
+    integrator.fade_back_speed_rad_s = database.joint_speed_quantiles(config.fade_back_speed_quantile, config.confidence.continuity_baseline_s);
+  state_ = std::make_shared<const State>(State{&database, std::move(config), std::move(confidence), std::move(search), integrator});
 }
 
 template <class Components>
@@ -518,7 +535,7 @@ Pipeline<Components>::Pipeline(const Model& model)
       database_(&model.database()),
       confidence_(model.confidence()),
       solver_(model.database(), model.search()),
-      integrator_(model.skeleton(), &model.limits(), &model.body(), model.config().integrator),
+      integrator_(model.skeleton(), &model.limits(), &model.body(), model.integrator_config()),
       joint_count_(model.skeleton().joint_count()),
       legs_(find_legs(model.skeleton())),
       history_(model.database(), model.config().history_frames) {

@@ -63,7 +63,9 @@ struct Settings {
   /// fade_in_s): a fault is seen some frames after it began, so the jump is spread.
   float fade_in_s = 0.5f;
   /// Cross-fade from a replacement back to the measurement (s, 0..10; IntegratorConfig::
-  /// crossfade_s): the measurement, once trusted again, is taken quickly.
+  /// crossfade_s): the measurement, once trusted again, is taken quickly -- at the latest
+  /// after this, sooner where the gap closes at the joint's speed in the database
+  /// (PipelineConfig::fade_back_speed_quantile).
   float crossfade_s = 0.15f;
   /// A joint low only because it oscillates (a jitter burst) shows its own measurement
   /// low-passed with this time constant (s, 0..10; 0 = off: from the database like any
@@ -211,6 +213,7 @@ inline std::string PipelineConfig::validate() const {
   check.whole("search_work_limit", search_work_limit, 0, kNoLimit, "0 = exact search");
   check.number("noisy_smoothing_s", noisy_smoothing_s, 0.0, kInf, "s; 0 = off");
   check.number("noisy_history_weight", noisy_history_weight, 0.0, 1.0);
+  check.number("fade_back_speed_quantile", fade_back_speed_quantile, 0.0, 1.0, "0 = integrator.fade_back_speed_rad_s as given");
   // the ring is allocated up front: ten million frames is over three days at 30 fps
   check.whole("history_frames", history_frames, 0, 10000000, "frames; 0 = the database alone");
   check.whole("history_top_k", history_top_k, 1, kMaxTopK, "kMaxTopK");
@@ -229,6 +232,9 @@ inline std::string PipelineConfig::validate() const {
   check.number("integrator.smoothing_s", integrator.smoothing_s, 0.0, kInf, "s");
   check.number("integrator.penetration_tolerance_m", integrator.penetration_tolerance_m, 0.0, kInf, "m");
   check.above("integrator.max_dt_s", integrator.max_dt_s, 0.0, "s");
+  for (int j = 0; j < kMaxJoints; ++j)
+    check.number("integrator.fade_back_speed_rad_s[" + std::to_string(j) + "]", integrator.fade_back_speed_rad_s[static_cast<std::size_t>(j)], 0.0, kInf,
+                 "rad/s; 0 = crossfade_s alone");
 
   const ConfidenceConfig& k = confidence;
   check.number("confidence.sensor_confidence_min", k.sensor_confidence_min, 0.0, 1.0);

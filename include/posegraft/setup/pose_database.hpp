@@ -81,6 +81,7 @@
 #include <glm/gtc/quaternion.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -108,8 +109,9 @@ enum class RootHandling : std::uint8_t {
 };
 
 struct DatabaseOptions {
-  /// Samples per second after resampling (slerp); 0 keeps each motion's own rate.
-  /// 30 Hz is the Kinect/NiTE frame rate the pipeline runs at.
+  /// Samples per second after resampling (slerp); 0 keeps each motion's own rate
+  /// (the built database's options() then say that rate when every motion has the same
+  /// one, else 0: no common rate). 30 Hz is the Kinect/NiTE frame rate the pipeline runs at.
   double frame_rate_hz = 30.0;
   /// Add the left/right mirror image of every clip (Skeleton::mirror pairs).
   bool mirror = true;
@@ -213,6 +215,12 @@ class PoseDatabase {
   }
   /// Next sample of the same clip (same mirror flag), -1 at a clip end.
   int successor(int sample) const noexcept { return next_[static_cast<std::size_t>(sample)]; }
+  /// Per joint, the `quantile` (0..1) of its angular speed in the database's own motion
+  /// (rad/s), each speed over `baseline_s` (at least one sample step) along the successor
+  /// links, so that sampling noise does not grow with the rate. All zeros when the
+  /// database has no common sample rate (options().frame_rate_hz == 0). Setup time:
+  /// one pass per joint over the samples, sample_count floats of scratch.
+  std::array<float, kMaxJoints> joint_speed_quantiles(double quantile, double baseline_s) const;
   SampleSource source(int sample) const noexcept {
     const std::int32_t* p = prov_ + 3 * static_cast<std::size_t>(sample);
     SampleSource s;
@@ -552,7 +560,44 @@ inline PoseDatabase PoseDatabase::build(const Skeleton& skeleton, const std::vec
       for (int s = first; s + 1 < static_cast<int>(sources.size()); ++s) successors[static_cast<std::size_t>(s)] = s + 1;
     }
   }
-  return from_samples(skeleton, std::move(rotations), std::move(sources), std::move(successors), std::move(names), options);
+  DatabaseOptions kept = options;  // with frame_rate_hz 0: the motions' common rate, if any
+  if (kept.frame_rate_hz == 0.0 && !motions.empty()) {
+    const double dt = motions.front().frame_time_s;
+    const bool common = dt > 0.0 && std::isfinite(dt) &&
+                        std::all_of(motions.begin(), motions.end(), [dt](const Motion& m) { return m.frame_time_s == dt; });
+    if (common) kept.frame_rate_hz = 1.0 / dt;
+  }
+  return from_samples(skeleton, std::move(rotations), std::move(sources), std::move(successors), std::move(names), kept);
+}
+
+inline std::array<float, kMaxJoints> PoseDatabase::joint_speed_quantiles(double quantile, double baseline_s) const {
+  std::array<float, kMaxJoints> out{};
+  const double rate = options_.frame_rate_hz;
+  if (!(rate > 0.0) || sample_count_ == 0 || !(quantile >= 0.0 && quantile <= 1.0)) return out;
+  const int steps = std::max(1, static_cast<int>(std::lround((std::isfinite(baseline_s) ? baseline_s : 0.0) * rate)));
+  const float span = static_cast<float>(steps / rate);
+  // the sample `steps` successor links on, -1 where the clip ends first
+  std::vector<int> ahead(static_cast<std::size_t>(sample_count_));
+  for (int i = 0; i < sample_count_; ++i) {
+    int k = i;
+    for (int n = 0; n < steps && k >= 0; ++n) k = successor(k);
+    ahead[static_cast<std::size_t>(i)] = k;
+  }
+  std::vector<float> speed;
+  speed.reserve(static_cast<std::size_t>(sample_count_));
+  for (int j = 0; j < joint_count(); ++j) {
+    speed.clear();
+    for (int i = 0; i < sample_count_; ++i) {
+      const int k = ahead[static_cast<std::size_t>(i)];
+      if (k < 0) continue;
+      speed.push_back(math::geodesic_angle(sample_rotations(i)[j], sample_rotations(k)[j]) / span);
+    }
+    if (speed.empty()) continue;
+    const auto at = static_cast<std::size_t>(std::min<double>(static_cast<double>(speed.size() - 1), std::floor(quantile * static_cast<double>(speed.size()))));
+    std::nth_element(speed.begin(), speed.begin() + static_cast<std::ptrdiff_t>(at), speed.end());
+    out[static_cast<std::size_t>(j)] = speed[at];
+  }
+  return out;
 }
 
 inline PoseDatabase PoseDatabase::from_samples(const Skeleton& skeleton, std::vector<glm::quat> rotations,
