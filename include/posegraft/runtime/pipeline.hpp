@@ -276,7 +276,8 @@ class PipelineModel {
   const Skeleton& skeleton() const noexcept { return state_->database->skeleton(); }
   /// The configuration every pipeline of this model runs, exactly as given (nothing in it
   /// is rewritten; what knee_bend_test / elbow_bend_test make of its ConfidenceConfig is
-  /// confidence().config()).
+  /// confidence().config(), and what fade_back_speed_quantile makes of its
+  /// IntegratorConfig is integrator_config()).
   const PipelineConfig& config() const noexcept { return state_->config; }
   /// Stage 1 as set up and never run: each pipeline starts from a copy of it. Its
   /// config() is config().confidence with the bend tests applied (with_knee_bend_test).
