@@ -250,7 +250,7 @@ int Integrator<Limits, Body>::integrate(const IntegratorInput& in, Pose& out,
     if (!started_) {
       w = target;
     } else if (w < target) {
-      w = std::min(target, w + (in.fade_in_fast && (*in.fade_in_fast)[ju] ? step_out : step_in));
+      w = std::min(target, w + (current(in, ju) ? step_out : step_in));
     } else if (w > target) {
       float step = step_out;
       const float speed = config_.fade_back_speed_rad_s[ju];
