@@ -368,6 +368,58 @@ TEST_CASE("Folded and frozen limbs take the stream's own earlier poses when they
   }
 }
 
+TEST_CASE("A joint the sensor reports lost keeps the history's frames up to its loss", "[pipeline]") {
+  // When a joint turns low, the stream's history takes back its trust in the frames in which
+  // the fault may already have begun unseen: frozen_s for a fault seen late (a freeze), none
+  // for one seen at its first frame (the sensor's report; a jump). Constructed stream: every
+  // joint turns steadily (so every frame differs and the newest frames match best), the left
+  // upper arm at 1 rad/s; from frame `lost` on the sensor reports it missing. With the fade
+  // and the filter off the output shows the replacement itself: on every frame of the loss
+  // the history's frame just before it, not one frozen_s (6 frames, 11 degrees of the arm's
+  // turn) older (the trust is taken back at the end of the loss's first frame).
+  HeldOut h = make_held_out("13_26");
+  const Skeleton& s = h.truth.skeleton;
+  const int arm = s.index_of("lShldr");
+  REQUIRE(arm >= 0);
+  PipelineConfig config;
+  config.integrator.fade_in_s = 0.f;
+  config.integrator.smoothing_s = 0.f;
+  config.knee_bend_test = false;  // the constructed poses are not a person's
+  config.elbow_bend_test = false;
+  Pipeline<> pipeline(h.database, h.limits, config);
+  const double dt = 1.0 / 30.0;
+  auto pose_at = [&](int f) {
+    Pose p(s.joint_count());
+    for (int j = 0; j < s.joint_count(); ++j) {
+      const glm::vec3 axis = glm::normalize(glm::vec3(std::sin(1.7f * j), std::cos(0.9f * j), 0.5f));
+      const float rate = j == arm ? 1.f : 0.1f;  // rad/s
+      p.local_rotations[static_cast<std::size_t>(j)] = math::from_axis_angle(axis, rate * static_cast<float>(f * dt));
+    }
+    return p;
+  };
+  const int lost = 45;
+  Frame frame(s.joint_count());
+  for (int f = 0; f <= lost + 3; ++f) {
+    frame.time_s = f * dt;
+    frame.pose = pose_at(f);
+    if (f >= lost) frame.state[static_cast<std::size_t>(arm)] = JointState::missing;
+    const PipelineOutput& out = pipeline.process(frame);
+    if (f < lost) {
+      CHECK(out.labels.label[static_cast<std::size_t>(arm)] == Label::confident);
+      continue;
+    }
+    INFO("frame " << f << ", " << f - lost << " after the loss");
+    REQUIRE(out.labels.decided_by[static_cast<std::size_t>(arm)] == Cue::sensor);
+    REQUIRE(out.from_history);
+    const glm::quat shown = out.pose.local_rotations[static_cast<std::size_t>(arm)];
+    const float to_last = math::geodesic_angle(shown, pose_at(lost - 1).local_rotations[static_cast<std::size_t>(arm)]);
+    const float to_old = math::geodesic_angle(shown, pose_at(lost - 6).local_rotations[static_cast<std::size_t>(arm)]);
+    INFO("degrees from the frame before the loss " << to_last * 180.f / math::kPi << ", from frozen_s before " << to_old * 180.f / math::kPi);
+    CHECK(to_last < 1.f * math::kPi / 180.f);
+    CHECK(to_old > 8.f * math::kPi / 180.f);
+  }
+}
+
 namespace {
 // 13_30 held out with dense faults (1.5 events per second, seed 7): the work-limit tests' input.
 eval::FaultedSequence dense_faults(const HeldOut& h) {

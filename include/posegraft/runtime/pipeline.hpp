@@ -478,7 +478,8 @@ class Pipeline {
   GlobalPose fk_measured_, fk_exchanged_;
   // PipelineConfig::history_frames: the stream's frames, and which joints were trusted in
   // the previous frame (a joint turning low loses its trust in the last frozen_s
-  // entries: the fault may have begun that long before it was seen).
+  // entries when the fault may have begun that long before it was seen, in none when
+  // it was seen at its first frame: update_history).
   StreamHistory history_;
   StreamHistory::Mask was_trusted_;
   long long frame_index_ = 0;
@@ -942,11 +943,25 @@ void Pipeline<Components>::update_history() noexcept {
   const StreamHistory::Mask turned = was_trusted_ & ~trusted;  // trusted last frame, not now
   was_trusted_ = trusted;
   if (turned.any()) {
+    // A fault seen at its first frame (the sensor reports it; a jump or a flip is this
+    // frame's step) leaves the earlier entries trusted; any other may have begun up to
+    // frozen_s earlier (a freeze is seen after frozen_s of repeats, a shaking or a slow
+    // drift into the body late too); a hierarchy child follows its parent.
+    StreamHistory::Mask late;
+    for (int j = 0; j < joint_count_; ++j) {
+      const auto ju = static_cast<std::size_t>(j);
+      const int p = database_->skeleton().parent(j);
+      const Cue cue = out_.labels.decided_by[ju];
+      const bool at_onset = cue == Cue::hierarchy && p >= 0 ? !late.test(static_cast<std::size_t>(p))
+                                                            : cue == Cue::sensor || out_.labels.abrupt[ju] || out_.labels.flipped[ju];
+      if (!at_onset) late.set(ju);
+    }
+    late &= turned;
     // the frames of the last frozen_s (at this frame's step; one at least)
     const double dt = clean_.time_s - last_time_s_;
     const double step = have_previous_ && dt > 1e-4 && dt <= config().confidence.max_dt_s ? dt : 1.0 / 30.0;
     const long long frames = std::max(1LL, static_cast<long long>(std::ceil(static_cast<double>(config().confidence.frozen_s) / step - 1e-3)));
-    history_.distrust_since(frame_index_ - std::min(frames, static_cast<long long>(history_.capacity())), turned);
+    if (late.any()) history_.distrust_since(frame_index_ - std::min(frames, static_cast<long long>(history_.capacity())), late);
   }
   if (trusted.any()) history_.push(clean_.pose, frame_index_, trusted);
   ++frame_index_;

@@ -17,11 +17,11 @@
 //
 // Every frame enters with the joints that were trusted in it (valid and confident: a joint
 // with an own estimate, a replacement or a missing joint is not), and only trusted joints
-// are matched or taken. A fault is usually seen a few frames after it began (a frozen
+// are matched or taken. Some faults are seen a few frames after they began (a frozen
 // joint after `ConfidenceConfig::frozen_s` of exact repeats, a jitter burst after two
 // velocity reversals), so `distrust_since(frame, joints)` takes the trust of joints that
 // turn low back from the newest entries: the Pipeline does so for the frames of the
-// last frozen_s.
+// last frozen_s, except for faults seen at their first frame (the sensor's report, a jump).
 //
 // nearest_k() returns several entries that lie apart in time (other repeats of the
 // movement, not the neighbours of one moment); the Pipeline blends them
