@@ -266,6 +266,36 @@ TEST_CASE("A joint's own estimate (fade_in_fast) is not clamped into the LimitTa
   CHECK(s.limits.violation_rad(static_cast<int>(elbows.slow), out.local_rotations[elbows.slow]) < 1e-3f);
 }
 
+TEST_CASE("The limits bend the replacement and not the held rotation a fade starts from", "[integrator]") {
+  // A person's elbow measured 40 degrees past its generic limit (a rig's convention, e.g.
+  // CMU 13_18's upper-arm roll), then replaced by an answer inside the limits: the fade
+  // starts from the held measurement, and only the replacement it moves to is clamped.
+  Setup s;
+  Integrator<> integrator(s.skeleton, &s.limits, nullptr, timed(0.f, 1.f, 0.f));  // 1-s fade in
+  const std::size_t j = static_cast<std::size_t>(s.skeleton.index_of("ElbowLeft"));
+  const JointLimit& lim = s.limits.limit(static_cast<int>(j));
+  Pose measured(s.skeleton.joint_count());
+  measured.local_rotations[j] = math::from_axis_angle(lim.reference, -(lim.swing_u_neg + 40.f * math::kPi / 180.f));
+  REQUIRE(s.limits.violation_rad(static_cast<int>(j), measured.local_rotations[j]) > 0.5f);
+  Pose bent(s.skeleton.joint_count());  // a database answer, as far outside on the same side
+  bent.local_rotations[j] = measured.local_rotations[j];
+  const Pose* candidates[] = {&bent};
+  std::array<float, kMaxJoints> weight{};
+  Pose out;
+  s.replace.fill(false);
+  integrator.integrate(s.input(measured, candidates, 1, 1.0 / 30.0), out, weight);  // trusted: held
+  s.replace[j] = true;
+  for (int f = 1; f <= 15; ++f) {
+    integrator.integrate(s.input(measured, candidates, 1, 1.0 / 30.0), out, weight);
+    const glm::quat clamped = s.limits.clamp(static_cast<int>(j), bent.local_rotations[j]);
+    INFO("frame " << f << ", weight " << weight[j]);
+    CHECK(math::geodesic_angle(out.local_rotations[j], math::slerp(measured.local_rotations[j], clamped, weight[j])) < 1e-3f);
+  }
+  REQUIRE(weight[j] == Approx(0.5f).margin(1e-4));
+  // half-way: still half of the 40 degrees outside; clamping the blend would show none
+  CHECK(s.limits.violation_rad(static_cast<int>(j), out.local_rotations[j]) > 0.25f);
+}
+
 TEST_CASE("A self-penetrating candidate gives way to one that is not", "[integrator]") {
   Setup s;
   IntegratorConfig config;

@@ -31,13 +31,14 @@
 //     that is as current as the measurement (fade_in_fast: the joint's own estimate, a
 //     flip turned back, legs exchanged back) is not filtered: it moves with the
 //     measurement, and the filter's lag would be all its error.
-//   * Plausible output. Joints with w > 0 are clamped into the LimitTable, except those
-//     whose replacement is as current as the measurement (fade_in_fast): a joint's own
-//     estimate is this person's motion, which generic limits would bend, as they never
-//     bend a trusted measurement. When the composed pose penetrates the body model
-//     deeper than the measured joints alone explain, the Integrator tries the candidates
-//     one by one (in cost order) and keeps the first that does not penetrate (or the
-//     least penetrating).
+//   * Plausible output. A joint's replacement is clamped into the LimitTable before it
+//     is blended with the source, except one as current as the measurement
+//     (fade_in_fast): the limits bend the database's rotation, not this person's own
+//     (the held or measured source, or the joint's own estimate), as they never bend a
+//     trusted measurement. When the composed pose penetrates the body model deeper
+//     than the measured joints alone explain, the Integrator tries the candidates one
+//     by one (in cost order) and keeps the first that does not penetrate (or the least
+//     penetrating).
 //   * Measured joints pass through. Where w == 0 the output rotation IS the measured
 //     rotation (bit-identical): keeping what was measured is the point of the method.
 //
@@ -82,8 +83,8 @@ struct IntegratorConfig {
   /// Time constant of the first-order filter on replacement rotations, seconds. 0 = off.
   /// Not applied to the joints of IntegratorInput::fade_in_fast (see the header comment).
   float smoothing_s = 0.06f;
-  /// Clamp joints that show (part of) a replacement into the LimitTable (not the joints of
-  /// IntegratorInput::fade_in_fast: see the header comment).
+  /// Clamp a joint's replacement into the LimitTable before it is blended with the held or
+  /// measured rotation (not the joints of IntegratorInput::fade_in_fast: see the header comment).
   bool clamp_to_limits = true;
   /// Penetration depth (m) above which a composed pose counts as self-penetrating.
   float penetration_tolerance_m = 0.01f;
@@ -215,9 +216,10 @@ void Integrator<Limits, Body>::compose(const IntegratorInput& in, const Pose* ca
     } else {
       target = filtering_[ju] ? filtered_[ju] : source;
     }
-    glm::quat shown = w >= 1.f ? target : math::slerp(source, target, w);
-    if (limits_ && config_.clamp_to_limits && !current(in, ju)) shown = limits_->clamp(j, shown);
-    out.local_rotations[ju] = shown;
+    // the limits bend the replacement, not the person's own rotation it is blended with
+    const bool replacement = candidate || filtering_[ju];
+    if (replacement && limits_ && config_.clamp_to_limits && !current(in, ju)) target = limits_->clamp(j, target);
+    out.local_rotations[ju] = w >= 1.f ? target : math::slerp(source, target, w);
   }
 }
 
