@@ -869,6 +869,7 @@ PYBIND11_MODULE(posegraft, m) {
                   "Quantile of each joint's speed in the database at which a joint trusted again closes on its measurement at least (0..1; 0 = crossfade_s alone).");
   POSEGRAFT_FIELD(undo_leg_swap, "Exchange swapped legs back.");
   POSEGRAFT_FIELD(turn_flips_back, "Turn a roll flip back in place instead of taking the joint from the database.");
+  POSEGRAFT_FIELD(follow_limb_conventions, "Turn the database's rotations of a limb into the stream's roll convention (half-turned upper bone, hinge bent the other way).");
   POSEGRAFT_FIELD(knee_bend_test, "Judge the knees' hinge bend.");
   POSEGRAFT_FIELD(elbow_bend_test, "Judge the elbows' backward bend.");
   POSEGRAFT_FIELD(history_frames, "Frames of the stream's own history searched beside the database; 0 = off.");
@@ -919,6 +920,7 @@ PYBIND11_MODULE(posegraft, m) {
   POSEGRAFT_FIELD(range_of_motion, "Which joints the range-of-motion cue judges (RangeOfMotionTest).");
   POSEGRAFT_FIELD(undo_leg_swap, "Exchange swapped legs back.");
   POSEGRAFT_FIELD(turn_flips_back, "Turn a roll flip back in place instead of taking the joint from the database.");
+  POSEGRAFT_FIELD(follow_limb_conventions, "Turn the database's rotations of a limb into the stream's roll convention (half-turned upper bone, hinge bent the other way).");
 #undef POSEGRAFT_FIELD
 
   py::class_<Database, std::shared_ptr<Database>>(m, "Database",

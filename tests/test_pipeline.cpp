@@ -420,6 +420,81 @@ TEST_CASE("A joint the sensor reports lost keeps the history's frames up to its 
   }
 }
 
+TEST_CASE("A limb that follows the other roll convention takes the database's rotations turned into it", "[pipeline]") {
+  // CMU 13_18 and 01_01 roll the upper arm by half a turn and bend the elbow the other way:
+  // every joint centre as in the database's convention, every local rotation of the arm
+  // different. Constructed here from a held-out clip: its left arm turned into the other
+  // convention (upper arm * half turn about its bone, forearm conjugated, hand turned
+  // back), then the forearm and hand lost for 1.5 s twice. The pipeline finds the
+  // convention from the stream (the elbow reads bent backwards in its confident frames)
+  // and grafts the database's forearm turned into it; without, the database's forearm
+  // under the measured upper arm points elsewhere.
+  HeldOut h = make_held_out("13_26");
+  const Skeleton& s = h.truth.skeleton;
+  const int upper = s.index_of("lShldr"), hinge = s.index_of("lForeArm"), child = s.index_of("lHand");
+  const glm::quat upper_turn = math::from_axis_angle(glm::normalize(s.offset(hinge)), math::kPi);
+  const glm::quat hinge_turn = math::from_axis_angle(glm::normalize(s.offset(child)), math::kPi);
+  const std::size_t n = std::min<std::size_t>(h.truth.frames.size(), 360);  // 12 s
+  std::vector<GlobalPose> truth_fk(n);
+  std::vector<Frame> plain(n, Frame(s.joint_count())), other(n, Frame(s.joint_count()));
+  const auto lost = [](std::size_t f) { return (f >= 120 && f < 165) || (f >= 240 && f < 285); };
+  GlobalPose g;
+  float moved = 0.f;
+  for (std::size_t f = 0; f < n; ++f) {
+    const Pose& p = h.truth.frames[f];
+    forward_kinematics(s, p, truth_fk[f]);
+    for (Frame* fr : {&plain[f], &other[f]}) {
+      fr->time_s = static_cast<double>(f) / 30.0;
+      fr->pose = p;
+    }
+    auto& q = other[f].pose.local_rotations;
+    q[static_cast<std::size_t>(upper)] = q[static_cast<std::size_t>(upper)] * upper_turn;
+    q[static_cast<std::size_t>(hinge)] = glm::conjugate(upper_turn) * q[static_cast<std::size_t>(hinge)] * hinge_turn;
+    q[static_cast<std::size_t>(child)] = glm::conjugate(hinge_turn) * q[static_cast<std::size_t>(child)];
+    forward_kinematics(s, other[f].pose, g);
+    for (int j = 0; j < s.joint_count(); ++j)
+      moved = std::max(moved, glm::length(g.positions_m[static_cast<std::size_t>(j)] - truth_fk[f].positions_m[static_cast<std::size_t>(j)]));
+    if (lost(f))
+      for (Frame* fr : {&plain[f], &other[f]})
+        for (int j : {hinge, child}) {
+          fr->state[static_cast<std::size_t>(j)] = JointState::missing;
+          fr->pose.local_rotations[static_cast<std::size_t>(j)] = math::identity();
+        }
+  }
+  CHECK(moved < 1e-4f);  // the other convention moves no joint centre
+  PipelineConfig stored;
+  stored.follow_limb_conventions = false;
+  const auto run = [&](const std::vector<Frame>& frames, const PipelineConfig& config, bool& other_found) {
+    Pipeline<> pipeline(h.database, h.limits, config);
+    double sum = 0.0;
+    int count = 0;
+    other_found = false;
+    for (std::size_t f = 0; f < n; ++f) {
+      const PipelineOutput& out = pipeline.process(frames[f]);
+      if (f == 90) other_found = pipeline.follows_other_convention(hinge);  // found before the first loss
+      if (!lost(f)) continue;
+      forward_kinematics(s, out.pose, g);
+      for (int j : {child, s.find("lFingers")}) {
+        if (j < 0) continue;
+        sum += glm::length(g.positions_m[static_cast<std::size_t>(j)] - truth_fk[f].positions_m[static_cast<std::size_t>(j)]);
+        ++count;
+      }
+    }
+    return 1000.0 * sum / count;
+  };
+  bool found_plain = true, found_other = false, found_stored = true;
+  const double plain_mm = run(plain, PipelineConfig(), found_plain);
+  const double other_mm = run(other, PipelineConfig(), found_other);
+  const double stored_mm = run(other, stored, found_stored);
+  WARN("hand over the losses: the database's convention " << plain_mm << " mm, the other convention " << other_mm
+                                                          << " mm, its rotations as stored " << stored_mm << " mm");
+  CHECK_FALSE(found_plain);
+  CHECK(found_other);
+  CHECK_FALSE(found_stored);
+  CHECK(other_mm < 0.5 * stored_mm);
+  CHECK(std::abs(other_mm - plain_mm) < 0.05 * plain_mm + 1.0);  // as if the stream followed the database's
+}
+
 namespace {
 // 13_30 held out with dense faults (1.5 events per second, seed 7): the work-limit tests' input.
 eval::FaultedSequence dense_faults(const HeldOut& h) {

@@ -69,6 +69,7 @@ TEST_CASE("Settings: the presets validate and defaults() is PipelineConfig{}", "
   CHECK(d.elbow_bend_test == p.elbow_bend_test);
   CHECK(d.undo_leg_swap == p.undo_leg_swap);
   CHECK(d.turn_flips_back == p.turn_flips_back);
+  CHECK(d.follow_limb_conventions == p.follow_limb_conventions);
   CHECK(d.weights.alpha == p.weights.alpha);
   CHECK(d.weights.beta == p.weights.beta);
 }
@@ -215,6 +216,7 @@ TEST_CASE("Settings::paper() runs the paper's method: each extension off", "[set
   CHECK(c.noisy_smoothing_s == 0.f);    // noisy joints from the database
   CHECK_FALSE(c.undo_leg_swap);         // swapped legs from the database
   CHECK_FALSE(c.turn_flips_back);       // roll flips from the database
+  CHECK_FALSE(c.follow_limb_conventions);  // the database's rotations as stored
   CHECK_FALSE(c.knee_bend_test);        // no bend-only tests ...
   CHECK_FALSE(c.elbow_bend_test);
   CHECK(c.confidence.range_of_motion_enabled);  // ... the range-of-motion cue on every joint

@@ -123,6 +123,11 @@ struct IntegratorInput {
   /// not from the last trusted value held still, so a replacement that is not needed
   /// moves it little. nullptr = none.
   const std::array<bool, kMaxJoints>* doubtful = nullptr;
+  /// Optional, per joint: the limits hold for limits_left[j] * q * limits_right[j], not for
+  /// q (a limb of the stream that follows another convention than the one the limits were
+  /// stated in: Pipeline, PipelineConfig::follow_limb_conventions). nullptr = for q; both or neither.
+  const std::array<glm::quat, kMaxJoints>* limits_left = nullptr;
+  const std::array<glm::quat, kMaxJoints>* limits_right = nullptr;
 };
 
 template <class Limits = LimitTable, class Body = CapsuleBody>
@@ -218,7 +223,15 @@ void Integrator<Limits, Body>::compose(const IntegratorInput& in, const Pose* ca
     }
     // the limits bend the replacement, not the person's own rotation it is blended with
     const bool replacement = candidate || filtering_[ju];
-    if (replacement && limits_ && config_.clamp_to_limits && !current(in, ju)) target = limits_->clamp(j, target);
+    if (replacement && limits_ && config_.clamp_to_limits && !current(in, ju)) {
+      if (in.limits_left && in.limits_right) {
+        const glm::quat& l = (*in.limits_left)[ju];
+        const glm::quat& r = (*in.limits_right)[ju];
+        target = math::normalize_or_identity(glm::conjugate(l) * limits_->clamp(j, l * target * r) * glm::conjugate(r));
+      } else {
+        target = limits_->clamp(j, target);
+      }
+    }
     out.local_rotations[ju] = w >= 1.f ? target : math::slerp(source, target, w);
   }
 }

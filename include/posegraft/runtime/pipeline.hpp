@@ -76,6 +76,7 @@
 #include <limits>
 #include <memory>
 #include <string>
+#include <vector>
 
 namespace posegraft {
 
@@ -183,6 +184,17 @@ struct PipelineConfig {
   /// keep their measured rotations; false: it is replaced from the database like any low
   /// joint (the paper's method).
   bool turn_flips_back = true;
+  /// A stream whose limb reads its hinge (elbow, knee) bent backwards in its confident
+  /// frames for confidence.range_convention_wait_s (2 s) longer in all than bent forwards
+  /// follows the other convention of the limb's rolls
+  /// (its upper bone turned by half a turn about itself, the hinge bent the other way: CMU
+  /// 01_01's left arm, 13_18's two): the database's rotations of that limb are turned into
+  /// the stream's convention before they are grafted, the stream's turned into the
+  /// database's for Eq. 1, and the limits bend a replacement in the database's convention.
+  /// Every joint centre is the same in either convention. false: the database's
+  /// rotations as stored (the paper's method). Measured in docs/pipeline.md, "A limb that
+  /// follows another convention".
+  bool follow_limb_conventions = true;
   /// Frames of the stream's own history searched beside the database (StreamHistory):
   /// the last frames in which every joint was valid and confident. A joint to be
   /// replaced takes the rotation of the history frame whose confident joints match best
@@ -349,6 +361,14 @@ class Pipeline {
   const Confidence& confidence() const noexcept { return confidence_; }
   const Database& database() const noexcept { return *database_; }
   const Solver& solver() const noexcept { return solver_; }
+  /// Joint j belongs to a limb that this stream has so far found to follow the other
+  /// convention of its rolls (PipelineConfig::follow_limb_conventions): the database's
+  /// rotations of it are turned into the stream's before they are shown.
+  bool follows_other_convention(int j) const noexcept {
+    for (const LimbConvention& c : conventions_)
+      if (c.other && (j == c.upper || j == c.hinge || j == c.child)) return true;
+    return false;
+  }
   /// Work counters of every following Eq. 1 search are added to *stats (nullptr: off;
   /// ReplacementSolver::set_stats; for measurements, e.g. posegraft-bench-pipeline).
   void set_search_stats(SearchStats* stats) noexcept { solver_.set_stats(stats); }
@@ -438,6 +458,20 @@ class Pipeline {
   /// match (or there is none), puts its rotations into candidate 0 for the joints left for
   /// the database and moves the noisy joints' estimates towards it. True when it did.
   bool take_history(bool have_database_match) noexcept;
+  /// PipelineConfig::follow_limb_conventions: the evidence of each limb's convention from
+  /// this frame's confident hinge (clean_, out_.labels), and the per-joint change of
+  /// convention (convention_left_ / convention_right_) it implies.
+  void follow_conventions() noexcept;
+  /// A rotation of joint j in the database's convention, turned into the stream's; and back.
+  glm::quat to_stream(std::size_t j, const glm::quat& q) const noexcept {
+    return math::normalize_or_identity(glm::conjugate(convention_left_[j]) * q * glm::conjugate(convention_right_[j]));
+  }
+  glm::quat to_database(std::size_t j, const glm::quat& q) const noexcept {
+    return math::normalize_or_identity(convention_left_[j] * q * convention_right_[j]);
+  }
+  /// The database's feature row of `sample` with the rotations of limbs that follow
+  /// another convention turned into the stream's (the row itself when none does).
+  const float* stream_row(int sample) noexcept;
   /// history_blend_ = the cost-weighted blend of the given history frames.
   void blend_history(const int* slots, const float* costs, int count) noexcept;
   void update_history() noexcept;
@@ -482,6 +516,22 @@ class Pipeline {
   // it was seen at its first frame: update_history).
   StreamHistory history_;
   StreamHistory::Mask was_trusted_;
+  // PipelineConfig::follow_limb_conventions: per limb with a hinge (setup) its upper bone,
+  // hinge and the hinge's child, the half turns about the upper bone and the hinge's bone,
+  // and the time its confident hinge read bent backwards / forwards; per joint the change
+  // of convention (identity where the stream follows the database's: the database's
+  // rotation is left * stream's * right).
+  struct LimbConvention {
+    int upper = -1, hinge = -1, child = -1;
+    glm::quat upper_turn = math::identity(), hinge_turn = math::identity();
+    double backward_s = 0.0, forward_s = 0.0;
+    bool other = false;
+  };
+  std::vector<LimbConvention> conventions_;
+  std::array<glm::quat, kMaxJoints> convention_left_{}, convention_right_{};
+  bool any_convention_ = false;
+  Pose query_database_, previous_database_;  // query_input_ / previous_output_ in the database's convention
+  std::vector<float> row_scratch_;           // stream_row
   long long frame_index_ = 0;
   bool have_previous_ = false;
   double last_time_s_ = 0.0;
@@ -542,6 +592,24 @@ Pipeline<Components>::Pipeline(const Model& model)
       legs_(find_legs(model.skeleton())),
       history_(model.database(), model.config().history_frames) {
   if (model.config().noisy_smoothing_s > 0.f) smoothing_tau_s_ = model.config().noisy_smoothing_s;
+  if (model.config().follow_limb_conventions) {
+    // a limb whose upper bone carries the hinge alone and whose hinge has one child: there
+    // the half turns keep every joint centre
+    const Skeleton& s = model.skeleton();
+    for (const Limb& limb : find_limbs(s)) {
+      LimbConvention c;
+      c.hinge = limb.hinge;
+      c.upper = c.hinge > 0 ? s.parent(c.hinge) : -1;
+      if (c.upper <= 0 || s.children(c.upper).size() != 1 || s.children(c.hinge).size() != 1) continue;
+      c.child = s.children(c.hinge).front();
+      const glm::vec3 upper_bone = s.offset(c.hinge), hinge_bone = s.offset(c.child);
+      if (!(glm::length(upper_bone) > 1e-6f) || !(glm::length(hinge_bone) > 1e-6f)) continue;
+      c.upper_turn = math::from_axis_angle(glm::normalize(upper_bone), math::kPi);
+      c.hinge_turn = math::from_axis_angle(glm::normalize(hinge_bone), math::kPi);
+      conventions_.push_back(c);
+    }
+    row_scratch_.assign(static_cast<std::size_t>(database_->feature_stride()), 0.f);
+  }
   reset();
 }
 
@@ -568,6 +636,15 @@ void Pipeline<Components>::reset() noexcept {
   smoothed_ = Pose(joint_count_);
   smoothed_valid_.fill(false);
   exchanged_ = Pose(joint_count_);
+  for (LimbConvention& c : conventions_) {
+    c.backward_s = c.forward_s = 0.0;
+    c.other = false;
+  }
+  convention_left_.fill(math::identity());
+  convention_right_.fill(math::identity());
+  any_convention_ = false;
+  query_database_ = Pose(joint_count_);
+  previous_database_ = Pose(joint_count_);
   out_ = PipelineOutput{};
   out_.pose = Pose(joint_count_);
 }
@@ -580,7 +657,7 @@ void Pipeline<Components>::compose_match(int sample, const Pose& facing, Pose& o
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     if (!flags_.replace[ju]) continue;
-    out.local_rotations[ju] = j == 0 ? shown_root(q[0], facing) : q[j];
+    out.local_rotations[ju] = j == 0 ? shown_root(q[0], facing) : any_convention_ ? to_stream(ju, q[j]) : q[j];
   }
 }
 
@@ -655,6 +732,7 @@ const PipelineOutput& Pipeline<Components>::process(const Frame& frame) noexcept
   sanitise(frame);                                  // the frame -> clean_, flags_.valid
   low_pass();                                       // clean_ -> smoothed_
   label();                                          // clean_ -> out_.labels (the cues)
+  follow_conventions();                             // clean_, labels -> convention_left_ / right_
   own_estimates();                                  // labels, smoothed_ -> query_input_, flags_.own
   const Needs needs = choose_replaced();            // labels, own -> flags_.replace, query_
   int candidate_count = search_database(needs);     // query_ -> result_, candidates_ (Eq. 1, Eq. 2)
@@ -781,6 +859,20 @@ typename Pipeline<Components>::Needs Pipeline<Components>::choose_replaced() noe
   }
   query_.input = &query_input_;
   query_.previous_output = have_previous_ ? &previous_output_ : nullptr;
+  if (any_convention_) {  // Eq. 1 compares rotations in the database's convention
+    query_database_ = query_input_;
+    previous_database_ = previous_output_;
+    for (const LimbConvention& c : conventions_) {
+      if (!c.other) continue;
+      for (const int j : {c.upper, c.hinge, c.child}) {
+        const auto ju = static_cast<std::size_t>(j);
+        query_database_.local_rotations[ju] = to_database(ju, query_input_.local_rotations[ju]);
+        previous_database_.local_rotations[ju] = to_database(ju, previous_output_.local_rotations[ju]);
+      }
+    }
+    query_.input = &query_database_;
+    query_.previous_output = have_previous_ ? &previous_database_ : nullptr;
+  }
   query_.weights = &config().weights;
   query_.top_k = config().search_top_k;
   query_.work_limit = config().search_work_limit;
@@ -851,6 +943,8 @@ void Pipeline<Components>::integrate(int candidate_count) noexcept {
   in.seen_late = &flags_.seen_late;
   in.onset_rotations = &smoothed_;
   in.doubtful = &flags_.doubtful;
+  in.limits_left = any_convention_ ? &convention_left_ : nullptr;
+  in.limits_right = any_convention_ ? &convention_right_ : nullptr;
   out_.candidate_used = integrator_.integrate(in, out_.pose, out_.replacement_weight);
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
@@ -888,7 +982,7 @@ bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
   if (!have_database_match && (needed & trusted) != needed) return false;
   // The history's frame is used only when it matches the trusted joints more closely than
   // the database's best sample (when the database was searched).
-  if (have_database_match && !(cost < history_.cost(database_->feature_row(result_.matches[0].sample)))) return false;
+  if (have_database_match && !(cost < history_.cost(stream_row(result_.matches[0].sample)))) return false;
   const float share = config().noisy_history_weight;
   Pose& candidate = candidates_[0];
   blend_history(slots.data(), costs.data(), taken);
@@ -909,6 +1003,50 @@ bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
     candidate.local_rotations[ju] = h;
   }
   return used;
+}
+
+template <class Components>
+void Pipeline<Components>::follow_conventions() noexcept {
+  // Evidence in seconds of confident frames: the hinge read bent backwards as measured, or
+  // bent backwards once turned into the other convention (bent forwards as measured).
+  const ConfidenceConfig& cc = config().confidence;
+  const double dt = have_previous_ ? std::clamp(clean_.time_s - last_time_s_, 0.0, cc.max_dt_s) : 0.0;
+  const double needed = static_cast<double>(cc.range_convention_wait_s);
+  any_convention_ = false;
+  for (LimbConvention& c : conventions_) {
+    const auto hu = static_cast<std::size_t>(c.hinge);
+    if (flags_.valid[hu] && out_.labels.label[hu] == Label::confident) {
+      const glm::quat q = clean_.pose.local_rotations[hu];
+      const glm::quat other = glm::conjugate(c.upper_turn) * q * c.hinge_turn;
+      if (detail_confidence::hinge_hyperextension(model_.limits(), c.hinge, q) > cc.range_enter_rad) c.backward_s += dt;
+      if (detail_confidence::hinge_hyperextension(model_.limits(), c.hinge, other) > cc.range_enter_rad) c.forward_s += dt;
+    }
+    c.other = c.backward_s >= c.forward_s + needed - 1e-9;
+    const glm::quat none = math::identity();
+    convention_right_[static_cast<std::size_t>(c.upper)] = c.other ? c.upper_turn : none;
+    convention_left_[hu] = c.other ? glm::conjugate(c.upper_turn) : none;
+    convention_right_[hu] = c.other ? c.hinge_turn : none;
+    convention_left_[static_cast<std::size_t>(c.child)] = c.other ? glm::conjugate(c.hinge_turn) : none;
+    any_convention_ = any_convention_ || c.other;
+  }
+}
+
+template <class Components>
+const float* Pipeline<Components>::stream_row(int sample) noexcept {
+  const float* row = database_->feature_row(sample);
+  if (!any_convention_) return row;
+  std::copy(row, row + database_->feature_stride(), row_scratch_.begin());
+  const glm::quat* q = database_->sample_rotations(sample);
+  for (const LimbConvention& c : conventions_) {
+    if (!c.other) continue;
+    for (const int j : {c.upper, c.hinge, c.child}) {
+      const int b = database_->feature_block(j);
+      if (b >= 0)
+        PoseDatabase::rotation_feature(to_stream(static_cast<std::size_t>(j), q[j]),
+                                       row_scratch_.data() + static_cast<std::size_t>(PoseDatabase::kFeatureFloatsPerJoint * b));
+    }
+  }
+  return row_scratch_.data();
 }
 
 template <class Components>

@@ -84,6 +84,10 @@ struct Settings {
   /// keeping the measured motion, instead of taken from the database (on/off): the joint
   /// centres stay where they were measured.
   bool turn_flips_back = true;
+  /// A limb whose hinge the stream bends the other way, its upper bone rolled by half a
+  /// turn (a rig convention: CMU 01_01, 13_18), takes the database's rotations turned into
+  /// that convention, which keeps every joint centre (on/off).
+  bool follow_limb_conventions = true;
 
   /// posegraft's defaults: to_config() is PipelineConfig{} at 30 fps.
   static Settings defaults() noexcept { return Settings{}; }
@@ -160,6 +164,7 @@ inline Settings Settings::paper() noexcept {
   s.range_of_motion = RangeOfMotionTest::every_joint;
   s.undo_leg_swap = false;
   s.turn_flips_back = false;
+  s.follow_limb_conventions = false;
   return s;
 }
 
@@ -198,6 +203,7 @@ inline PipelineConfig Settings::to_config() const {
   c.elbow_bend_test = range_of_motion == RangeOfMotionTest::knees_and_elbows;
   c.undo_leg_swap = undo_leg_swap;
   c.turn_flips_back = turn_flips_back;
+  c.follow_limb_conventions = follow_limb_conventions;
   return c;
 }
 
