@@ -431,9 +431,14 @@ TEST_CASE("A limb that follows the other roll convention takes the database's ro
   // under the measured upper arm points elsewhere.
   HeldOut h = make_held_out("13_26");
   const Skeleton& s = h.truth.skeleton;
-  const int upper = s.index_of("lShldr"), hinge = s.index_of("lForeArm"), child = s.index_of("lHand");
-  const glm::quat upper_turn = math::from_axis_angle(glm::normalize(s.offset(hinge)), math::kPi);
-  const glm::quat hinge_turn = math::from_axis_angle(glm::normalize(s.offset(child)), math::kPi);
+  const int hinge = s.index_of("lForeArm"), child = s.index_of("lHand");
+  const std::vector<LimbTurn> turns = find_limb_turns(s);
+  CHECK(turns.size() == 4);  // both arms and both legs, as on the layouts
+  CHECK(find_limb_turns(layouts::kinect_v2()).size() == 4);
+  const auto arm = std::find_if(turns.begin(), turns.end(), [&](const LimbTurn& t) { return t.hinge == hinge; });
+  REQUIRE(arm != turns.end());
+  CHECK(arm->upper == s.index_of("lShldr"));
+  CHECK(arm->child == child);
   const std::size_t n = std::min<std::size_t>(h.truth.frames.size(), 360);  // 12 s
   std::vector<GlobalPose> truth_fk(n);
   std::vector<Frame> plain(n, Frame(s.joint_count())), other(n, Frame(s.joint_count()));
@@ -447,10 +452,7 @@ TEST_CASE("A limb that follows the other roll convention takes the database's ro
       fr->time_s = static_cast<double>(f) / 30.0;
       fr->pose = p;
     }
-    auto& q = other[f].pose.local_rotations;
-    q[static_cast<std::size_t>(upper)] = q[static_cast<std::size_t>(upper)] * upper_turn;
-    q[static_cast<std::size_t>(hinge)] = glm::conjugate(upper_turn) * q[static_cast<std::size_t>(hinge)] * hinge_turn;
-    q[static_cast<std::size_t>(child)] = glm::conjugate(hinge_turn) * q[static_cast<std::size_t>(child)];
+    turn_limb(*arm, other[f].pose);
     forward_kinematics(s, other[f].pose, g);
     for (int j = 0; j < s.joint_count(); ++j)
       moved = std::max(moved, glm::length(g.positions_m[static_cast<std::size_t>(j)] - truth_fk[f].positions_m[static_cast<std::size_t>(j)]));

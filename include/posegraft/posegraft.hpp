@@ -29,6 +29,7 @@
 #include "posegraft/runtime/limit_table.hpp"
 #include "posegraft/runtime/body_model.hpp"
 #include "posegraft/runtime/joint_confidence.hpp"
+#include "posegraft/runtime/limb_conventions.hpp"
 #include "posegraft/runtime/limbs.hpp"
 
 // Stage 2: replacement (Eq. 1, Eq. 2)

@@ -64,6 +64,7 @@
 #include "posegraft/runtime/body_model.hpp"
 #include "posegraft/runtime/integrator.hpp"
 #include "posegraft/runtime/joint_confidence.hpp"
+#include "posegraft/runtime/limb_conventions.hpp"
 #include "posegraft/runtime/limbs.hpp"
 #include "posegraft/runtime/limit_table.hpp"
 #include "posegraft/runtime/replacement_solver.hpp"
@@ -366,7 +367,7 @@ class Pipeline {
   /// rotations of it are turned into the stream's before they are shown.
   bool follows_other_convention(int j) const noexcept {
     for (const LimbConvention& c : conventions_)
-      if (c.other && (j == c.upper || j == c.hinge || j == c.child)) return true;
+      if (c.other && (j == c.turn.upper || j == c.turn.hinge || j == c.turn.child)) return true;
     return false;
   }
   /// Work counters of every following Eq. 1 search are added to *stats (nullptr: off;
@@ -516,14 +517,12 @@ class Pipeline {
   // it was seen at its first frame: update_history).
   StreamHistory history_;
   StreamHistory::Mask was_trusted_;
-  // PipelineConfig::follow_limb_conventions: per limb with a hinge (setup) its upper bone,
-  // hinge and the hinge's child, the half turns about the upper bone and the hinge's bone,
-  // and the time its confident hinge read bent backwards / forwards; per joint the change
-  // of convention (identity where the stream follows the database's: the database's
-  // rotation is left * stream's * right).
+  // PipelineConfig::follow_limb_conventions: per limb whose other convention is defined
+  // (find_limb_turns, setup) the time its confident hinge read bent backwards / forwards;
+  // per joint the change of convention (identity where the stream follows the database's:
+  // the database's rotation is left * stream's * right).
   struct LimbConvention {
-    int upper = -1, hinge = -1, child = -1;
-    glm::quat upper_turn = math::identity(), hinge_turn = math::identity();
+    LimbTurn turn;
     double backward_s = 0.0, forward_s = 0.0;
     bool other = false;
   };
@@ -593,19 +592,9 @@ Pipeline<Components>::Pipeline(const Model& model)
       history_(model.database(), model.config().history_frames) {
   if (model.config().noisy_smoothing_s > 0.f) smoothing_tau_s_ = model.config().noisy_smoothing_s;
   if (model.config().follow_limb_conventions) {
-    // a limb whose upper bone carries the hinge alone and whose hinge has one child: there
-    // the half turns keep every joint centre
-    const Skeleton& s = model.skeleton();
-    for (const Limb& limb : find_limbs(s)) {
+    for (const LimbTurn& t : find_limb_turns(model.skeleton())) {
       LimbConvention c;
-      c.hinge = limb.hinge;
-      c.upper = c.hinge > 0 ? s.parent(c.hinge) : -1;
-      if (c.upper <= 0 || s.children(c.upper).size() != 1 || s.children(c.hinge).size() != 1) continue;
-      c.child = s.children(c.hinge).front();
-      const glm::vec3 upper_bone = s.offset(c.hinge), hinge_bone = s.offset(c.child);
-      if (!(glm::length(upper_bone) > 1e-6f) || !(glm::length(hinge_bone) > 1e-6f)) continue;
-      c.upper_turn = math::from_axis_angle(glm::normalize(upper_bone), math::kPi);
-      c.hinge_turn = math::from_axis_angle(glm::normalize(hinge_bone), math::kPi);
+      c.turn = t;
       conventions_.push_back(c);
     }
     row_scratch_.assign(static_cast<std::size_t>(database_->feature_stride()), 0.f);
@@ -864,7 +853,7 @@ typename Pipeline<Components>::Needs Pipeline<Components>::choose_replaced() noe
     previous_database_ = previous_output_;
     for (const LimbConvention& c : conventions_) {
       if (!c.other) continue;
-      for (const int j : {c.upper, c.hinge, c.child}) {
+      for (const int j : {c.turn.upper, c.turn.hinge, c.turn.child}) {
         const auto ju = static_cast<std::size_t>(j);
         query_database_.local_rotations[ju] = to_database(ju, query_input_.local_rotations[ju]);
         previous_database_.local_rotations[ju] = to_database(ju, previous_output_.local_rotations[ju]);
@@ -1014,19 +1003,19 @@ void Pipeline<Components>::follow_conventions() noexcept {
   const double needed = static_cast<double>(cc.range_convention_wait_s);
   any_convention_ = false;
   for (LimbConvention& c : conventions_) {
-    const auto hu = static_cast<std::size_t>(c.hinge);
+    const int h = c.turn.hinge;
+    const auto hu = static_cast<std::size_t>(h);
     if (flags_.valid[hu] && out_.labels.label[hu] == Label::confident) {
       const glm::quat q = clean_.pose.local_rotations[hu];
-      const glm::quat other = glm::conjugate(c.upper_turn) * q * c.hinge_turn;
-      if (detail_confidence::hinge_hyperextension(model_.limits(), c.hinge, q) > cc.range_enter_rad) c.backward_s += dt;
-      if (detail_confidence::hinge_hyperextension(model_.limits(), c.hinge, other) > cc.range_enter_rad) c.forward_s += dt;
+      if (detail_confidence::hinge_hyperextension(model_.limits(), h, q) > cc.range_enter_rad) c.backward_s += dt;
+      if (detail_confidence::hinge_hyperextension(model_.limits(), h, turned_hinge(c.turn, q)) > cc.range_enter_rad) c.forward_s += dt;
     }
     c.other = c.backward_s >= c.forward_s + needed - 1e-9;
-    const glm::quat none = math::identity();
-    convention_right_[static_cast<std::size_t>(c.upper)] = c.other ? c.upper_turn : none;
-    convention_left_[hu] = c.other ? glm::conjugate(c.upper_turn) : none;
-    convention_right_[hu] = c.other ? c.hinge_turn : none;
-    convention_left_[static_cast<std::size_t>(c.child)] = c.other ? glm::conjugate(c.hinge_turn) : none;
+    for (const int j : {c.turn.upper, c.turn.hinge, c.turn.child}) {
+      const auto ju = static_cast<std::size_t>(j);
+      convention_left_[ju] = convention_right_[ju] = math::identity();
+      if (c.other) limb_turn_of(c.turn, j, convention_left_[ju], convention_right_[ju]);
+    }
     any_convention_ = any_convention_ || c.other;
   }
 }
@@ -1039,7 +1028,7 @@ const float* Pipeline<Components>::stream_row(int sample) noexcept {
   const glm::quat* q = database_->sample_rotations(sample);
   for (const LimbConvention& c : conventions_) {
     if (!c.other) continue;
-    for (const int j : {c.upper, c.hinge, c.child}) {
+    for (const int j : {c.turn.upper, c.turn.hinge, c.turn.child}) {
       const int b = database_->feature_block(j);
       if (b >= 0)
         PoseDatabase::rotation_feature(to_stream(static_cast<std::size_t>(j), q[j]),
