@@ -513,6 +513,12 @@ int run(const Options& o) {
     }
   }
 
+  // The hinges (elbows, knees) whose limb the stream writes in the other roll convention
+  // (PipelineConfig::follow_limb_conventions), as the live pass ended.
+  std::string other_convention;
+  for (const LimbTurn& t : find_limb_turns(skeleton))
+    if (pipeline.follows_other_convention(t.hinge)) other_convention += (other_convention.empty() ? "" : ", ") + skeleton.joint_name(t.hinge);
+
   // --offline: every fault of every joint repaired again from both sides of it (the frames
   // after it too); the labels stay the live pass's.
   if (o.offline) {
@@ -585,6 +591,9 @@ int run(const Options& o) {
     if (passed > 0) std::printf("; leading conversion frames (T-pose and blend) passed through unrepaired %zu", passed);
     if (o.floor) std::printf("; --floor moved the output up by %.3f m", floor_shift_m);
     if (o.offline) std::printf("; --offline: faults repaired from both sides");
+    if (!other_convention.empty())
+      std::printf("; limbs written in the other roll convention (upper bone turned by half a turn), the database's turned into it: %s",
+                  other_convention.c_str());
     std::printf("\n");
     if (kinect) print_plausibility(skeleton, sensor.frames, motion, repaired, pipeline.confidence());
   }

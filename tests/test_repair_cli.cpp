@@ -207,6 +207,37 @@ TEST_CASE("posegraft-repair writes the repaired motion and the labels", "[cli]")
   CHECK_THAT(page, !Catch::Contains("http://") && !Catch::Contains("https://"));
 }
 
+TEST_CASE("posegraft-repair: a limb written in the other roll convention is found and said", "[cli]") {
+  // The input's left arm turned into the other convention (limb_conventions.hpp: upper arm
+  // rolled by half a turn, the elbow bent the other way; every joint centre as before): the
+  // summary names the elbow whose limb the stream follows in it, and a clean clip still comes
+  // out where it went in. The input as it is names none.
+  Workspace w;
+  io::BvhFile in = io::read_bvh(w.input.string());
+  const Skeleton& s = in.motion.skeleton;
+  const int hinge = s.index_of("lForeArm");
+  bool found = false;
+  for (const LimbTurn& t : find_limb_turns(s))
+    if (t.hinge == hinge) {
+      for (Pose& p : in.motion.frames) turn_limb(t, p);
+      found = true;
+    }
+  REQUIRE(found);
+  const fs::path turned = w.dir / "turned.bvh", out = w.dir / "out.bvh";
+  io::write_bvh(turned.string(), in.motion, in.layout);
+  const Run plain = w.run(w.base() + " --output \"" + out.string() + "\"");
+  REQUIRE(plain.exit_code == 0);
+  CHECK_THAT(plain.out, !Catch::Contains("other roll convention"));
+  const Run r = w.run("--database \"" + w.db.string() + "\" --input \"" + turned.string() + "\" --output \"" + out.string() + "\"");
+  INFO(r.err << r.out);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.out, Catch::Contains("limbs written in the other roll convention") && Catch::Contains("lForeArm") &&
+                        !Catch::Contains("rForeArm"));
+  const io::BvhFile rep = io::read_bvh(out.string());
+  REQUIRE(rep.motion.frame_count() == in.motion.frame_count());
+  CHECK(mean_error_mm(s, rep.motion, in.motion, 0, rep.motion.frame_count()) < 1.0);
+}
+
 TEST_CASE("posegraft-repair: a clean clip comes out as it went in; its T-pose and blend pass through with the input's states", "[cli]") {
   // 07_01 at its own 120 fps, no fault: the conversion's T-pose and blend (frames 0-4) are
   // passed through and kept out of the stream and the database; the motion after them is
