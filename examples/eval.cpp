@@ -870,6 +870,7 @@ struct Results {
   long long frames = 0, faulty_frames = 0;
   std::vector<SubjectInfo> subjects;
   std::vector<ClipRecord> clips;
+  std::vector<std::string> other_convention;  // "clip hinge": a limb posegraft followed in the other roll convention
   std::array<Snapshot, kTypes> snapshots;
   double total_motion_s = 0;
   std::string trace;  // TSV of --trace
@@ -1086,6 +1087,9 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
             }
           }
         }
+        if (m == kOurs)  // the hinges whose limb the stream followed in the other roll convention
+          for (const LimbTurn& t : find_limb_turns(s))
+            if (pipelines[kOurs]->follows_other_convention(t.hinge)) r.other_convention.push_back(clip->name + " " + s.joint_name(t.hinge));
         if (m == kRaw) {
           // Figure-2 candidates: per fault type the first event whose raw error peaks at
           // 60 mm or more (else the largest peak seen); the frame is that peak.
@@ -1533,6 +1537,11 @@ Report write_report(const Options& o, const Context& cx, const Results& r, const
        << N.count("corrupted." + type_name(k), r.corrupted_type[ku]) << " |\n";
   }
   md << "\n";
+  md << "Limbs posegraft followed in the other roll convention at the end of their clip (upper bone turned by half a turn, "
+        "hinge bent the other way; PipelineConfig::follow_limb_conventions): "
+     << N.count("other_convention_limbs", static_cast<long long>(r.other_convention.size()));
+  for (std::size_t i = 0; i < r.other_convention.size(); ++i) md << (i ? ", " : " (") << r.other_convention[i] << (i + 1 == r.other_convention.size() ? ")" : "");
+  md << ".\n\n";
 
   // --- main table
   md << "## Results\n\n";
