@@ -463,12 +463,10 @@ class Pipeline {
   /// this frame's confident hinge (clean_, out_.labels), and the per-joint change of
   /// convention (convention_left_ / convention_right_) it implies.
   void follow_conventions() noexcept;
-  /// A rotation of joint j in the database's convention, turned into the stream's; and back.
+  /// A rotation of joint j in the database's convention, turned into the stream's (the
+  /// other way: turn_limb).
   glm::quat to_stream(std::size_t j, const glm::quat& q) const noexcept {
     return math::normalize_or_identity(glm::conjugate(convention_left_[j]) * q * glm::conjugate(convention_right_[j]));
-  }
-  glm::quat to_database(std::size_t j, const glm::quat& q) const noexcept {
-    return math::normalize_or_identity(convention_left_[j] * q * convention_right_[j]);
   }
   /// The database's feature row of `sample` with the rotations of limbs that follow
   /// another convention turned into the stream's (the row itself when none does).
@@ -851,14 +849,11 @@ typename Pipeline<Components>::Needs Pipeline<Components>::choose_replaced() noe
   if (any_convention_) {  // Eq. 1 compares rotations in the database's convention
     query_database_ = query_input_;
     previous_database_ = previous_output_;
-    for (const LimbConvention& c : conventions_) {
-      if (!c.other) continue;
-      for (const int j : {c.turn.upper, c.turn.hinge, c.turn.child}) {
-        const auto ju = static_cast<std::size_t>(j);
-        query_database_.local_rotations[ju] = to_database(ju, query_input_.local_rotations[ju]);
-        previous_database_.local_rotations[ju] = to_database(ju, previous_output_.local_rotations[ju]);
+    for (const LimbConvention& c : conventions_)
+      if (c.other) {
+        turn_limb(c.turn, query_database_);
+        turn_limb(c.turn, previous_database_);
       }
-    }
     query_.input = &query_database_;
     query_.previous_output = have_previous_ ? &previous_database_ : nullptr;
   }
