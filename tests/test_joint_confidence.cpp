@@ -716,6 +716,89 @@ TEST_CASE("Resumption: the step that ends a long flip or a freeze neither fires 
   }
 }
 
+TEST_CASE("Roll steps: a bone rolled about itself, its child turned back, keeps every centre and is no fault", "[confidence][continuity]") {
+  // A tracker that flips a bone's roll in its global orientation (the child turned back by
+  // as much, ConfidenceConfig::roll_steps_keep_centres) moves no joint centre: below the flip
+  // latch it is no jump, above it a flip as before, and the hinge below reads bent backwards
+  // only in the flipped roll. The same roll with the child's rotation kept moves the limb
+  // below the hinge: a fault, flagged as before.
+  for (const Skeleton& s : all_skeletons()) {
+    const std::vector<eval::Limb> limbs = eval::find_limbs(s);
+    const LimitTable limits = LimitTable::defaults_for(s);
+    for (bool leg : {false, true}) {
+      const int hinge = limb_of(limbs, leg, true)->hinge;
+      const int upper = s.parent(hinge);
+      const glm::vec3 axis = glm::normalize(s.offset(hinge));  // the upper bone, in its own frame
+      ConfidenceConfig on;  // the hinge judged by its bend alone, as the Pipeline does
+      on.range_of_motion_hinge_bend_only = true;
+      on.range_of_motion_joints.fill(false);
+      on.range_of_motion_joints[static_cast<std::size_t>(hinge)] = true;
+      ConfidenceConfig off = on;
+      off.roll_steps_keep_centres = false;
+      // at 30 fps in one frame; at 120 fps over 3 frames, and back (no single step reaches
+      // half the flip latch there: the speed over the 1/30 s baseline finds it)
+      for (const int fps : {30, 120}) {
+        const int ramp = fps == 30 ? 1 : 3, start = fps, stop = 2 * fps, count = 3 * fps;
+        for (float deg : {100.f, 180.f}) {
+          for (bool child_turned : {true, false}) {
+            INFO(s.name() << " " << s.joint_name(upper) << " rolled " << deg << " deg at " << fps << " fps over " << ramp
+                          << " frames for 1 s, child turned back: " << child_turned);
+            // the hinge bent 30 degrees further: a roll of the upper bone shows in where the limb
+            // below lies (a straight limb lies along the roll's axis: nothing to tell)
+            std::vector<Frame> clean = to_frames(synthetic_motion(s, count, fps));
+            for (Frame& f : clean) {
+              glm::quat& h = f.pose.local_rotations[static_cast<std::size_t>(hinge)];
+              h = math::normalize_or_identity(h * math::from_axis_angle(limits.limit(hinge).reference, 30.f * kDeg));
+            }
+            std::vector<Frame> frames = clean;
+            for (int t = start; t < stop; ++t) {
+              const float share = std::min({1.f, static_cast<float>(t - start + 1) / static_cast<float>(ramp),
+                                            static_cast<float>(stop - t) / static_cast<float>(ramp)});
+              const glm::quat roll = math::from_axis_angle(axis, share * deg * kDeg);
+              glm::quat& u = frames[static_cast<std::size_t>(t)].pose.local_rotations[static_cast<std::size_t>(upper)];
+              glm::quat& h = frames[static_cast<std::size_t>(t)].pose.local_rotations[static_cast<std::size_t>(hinge)];
+              u = math::normalize_or_identity(u * roll);
+              if (child_turned) h = math::normalize_or_identity(glm::conjugate(roll) * h);
+            }
+            // the centres: as before the roll, or the limb below the hinge moved
+            GlobalPose a, b;
+            forward_kinematics(s, clean[static_cast<std::size_t>(start + fps / 2)].pose, a);
+            forward_kinematics(s, frames[static_cast<std::size_t>(start + fps / 2)].pose, b);
+            float moved = 0.f;
+            for (int j = 0; j < s.joint_count(); ++j)
+              moved = std::max(moved, glm::length(a.positions_m[static_cast<std::size_t>(j)] - b.positions_m[static_cast<std::size_t>(j)]));
+            CHECK((moved < 1e-4f) == child_turned);
+            JointConfidence<> with(s, limits, on), without(s, limits, off);
+            const std::vector<ConfidenceLabels> la = run(with, frames), lb = run(without, frames);
+            int flagged_with = 0, flagged_without = 0;
+            bool jump_seen = false;
+            for (std::size_t t = 0; t < frames.size(); ++t) {
+              flagged_with += count_flagged(la[t]);
+              flagged_without += count_flagged(lb[t]);
+              const bool onset = static_cast<int>(t) >= start && static_cast<int>(t) < start + ramp + 2;
+              jump_seen = jump_seen || (onset && la[t].label[static_cast<std::size_t>(upper)] == Label::low &&
+                                        la[t].decided_by[static_cast<std::size_t>(upper)] == Cue::continuity);
+            }
+            // judged as any step without the rule; with it, a roll below the flip latch is no
+            // fault, one above it a flip repaired in place (its hinge never judged bent
+            // backwards); a roll that moves the limb is a jump
+            CHECK(flagged_without > 0);
+            const bool latched = ramp == 1 && deg * kDeg >= on.jump_latch_rad;
+            if (child_turned && !latched) {
+              CHECK(flagged_with == 0);
+            } else if (child_turned) {
+              CHECK(la[static_cast<std::size_t>(start)].flipped[static_cast<std::size_t>(upper)]);
+              for (std::size_t t = 0; t < frames.size(); ++t) CHECK(la[t].decided_by[static_cast<std::size_t>(hinge)] != Cue::range_of_motion);
+            } else {
+              CHECK(jump_seen);
+            }
+          }
+        }
+      }
+    }
+  }
+}
+
 TEST_CASE("Joints without data are not evaluated (CMU fingers and eyes, or by mask)", "[confidence]") {
   const Skeleton s = cmu_skeleton();
   JointConfidence<> jc(s, LimitTable::defaults_for(s));

@@ -23,6 +23,11 @@
 //                    continuity cue holds the joint low for `continuity_hold_s`. The step
 //                    that ENDS a fault already seen (out of a frozen run, undoing a recorded
 //                    flip) is a resumption: it neither fires nor holds (resume_after_faults).
+//                    A ROLL STEP -- a step that moves no joint centre below the joint, because
+//                    its children turn back by as much (a tracker's twist flip that keeps
+//                    the centres) below the flip latch fires no speed or acceleration test; the
+//                    hinge below it is judged in the roll it had before such steps as well
+//                    (roll_steps_keep_centres).
 //   2. range of motion: score = Limits::violation_rad(j, q_t) (radians outside the limits).
 //   3. interference: capsule body (body_model.hpp); score = penetration depth (m) blamed on
 //                    j. Blame: limb vs trunk -> the limb's bone owner; limb vs limb -> the
@@ -230,6 +235,20 @@ struct ConfidenceConfig {
   /// on the faults injected into the shared CMU clips, most of the continuity cue's flags
   /// outside the faults (docs/confidence.md, "Continuity at 30 fps").
   bool resume_after_faults = true;
+  /// Roll steps (on by default): a single-frame step of at least half jump_latch_rad, or
+  /// one the speed / acceleration tests fire on, after which the joint centres below the
+  /// joint lie where they were (their summed move, relative to the joint in the root's
+  /// frame, under a quarter of what the step alone would have moved them: the children
+  /// turned back by as much) changes how the bone is rolled, not where anything is -- a
+  /// twist flip that keeps every centre, a capture solver trading the roll between joints.
+  /// Below the flip latch (jump_latch_rad) it does not fire the speed and acceleration tests
+  /// and is remembered as a flip is, so that its undo is a resumption (a larger one is a
+  /// flip, repaired in place as before; jitter and freezes are judged as before), and the
+  /// range-of-motion cue judges the hinge child of such a joint both as
+  /// measured and with the roll of those steps undone, flagging it only if both readings
+  /// are out of range (the same joint centres, two rolls). Off: judged as any other step.
+  /// Measured in docs/confidence.md, "Roll steps".
+  bool roll_steps_keep_centres = true;
   /// Per-joint multiplier of speed_max / accel_max (default 1).
   std::array<float, kMaxJoints> continuity_scale;
   /// Turns the continuity cue off (score 0, never fires; for ablations, docs/evaluation.md).
@@ -440,7 +459,7 @@ class JointConfidence {
   /// A held roll flip: the rotation that turns the joint back (ConfidenceLabels::unflip).
   void flip_repair(int j, ConfidenceLabels& out) const noexcept;
   /// Pass 2: the interference cue (capsule contacts and crossed legs) and its hysteresis.
-  void interference_cue(const Frame& frame, double frame_dt, ConfidenceLabels& out) noexcept;
+  void interference_cue(double frame_dt, ConfidenceLabels& out) noexcept;
   /// blamed_ of `joint` and the limb joints above it raised to `depth`.
   void blame(int joint, float depth) noexcept;
   void blame_crossed_legs() noexcept;
@@ -551,7 +570,14 @@ class JointConfidence {
   std::array<bool, kMaxJoints> interference_active_{};
   std::array<float, kMaxJoints> interference_calm_s_{};
   // scratch
-  GlobalPose global_;
+  GlobalPose global_;       ///< this frame's forward kinematics (roll steps, interference)
+  GlobalPose global_prev_;  ///< the previous frame's
+  bool have_global_prev_ = false;
+  std::array<bool, kMaxJoints> prev_missing_{};     ///< the previous frame's sensor state was missing
+  std::array<glm::quat, kMaxJoints> roll_offset_{};  ///< the roll steps of the joint since its data began, composed
+  std::array<bool, kMaxJoints> roll_step_{};          ///< this frame's step of the joint keeps every centre below it
+  /// The step prev -> q of joint j keeps every joint centre below j (ConfidenceConfig::roll_steps_keep_centres).
+  bool keeps_centres(int j, const glm::quat& prev, const glm::quat& q, const Frame& frame) const noexcept;
   std::array<Contact, kMaxContacts> contacts_{};
   std::array<bool, kMaxJoints> unknown_{};
   std::array<float, kMaxJoints> blamed_{};
@@ -656,6 +682,10 @@ void JointConfidence<Limits>::setup() {
 
 template <class Limits>
 void JointConfidence<Limits>::reset() noexcept {
+  have_global_prev_ = false;
+  roll_step_.fill(false);
+  prev_missing_.fill(false);
+  roll_offset_.fill(math::identity());
   have_time_ = false;
   prev_time_s_ = 0.0;
   have_prev_.fill(false);
@@ -893,6 +923,8 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
   out.joint_count = n;
   const FrameTime t = frame_time(frame);  // the time step, and continuity's baseline slot
   bool any_moving = false;
+  const bool need_fk = config_.roll_steps_keep_centres || (config_.interference_enabled && body_.capsule_count() > 0);
+  if (need_fk) forward_kinematics(skeleton_, frame.pose, global_);
   // pass 1: the cues of each joint alone (sensor, continuity, range of motion)
   for (int j = 0; j < n; ++j) joint_cues(j, frame, t, out, any_moving);
   // frozen joints (once the whole frame is known), the continuity hold, the labels
@@ -902,9 +934,14 @@ void JointConfidence<Limits>::evaluate(const Frame& frame, ConfidenceLabels& out
   ring_.push(t.now, entries_, n);
   prev_time_s_ = frame.time_s;
   have_time_ = true;
-  interference_cue(frame, t.frame_dt, out);  // pass 2: the body's capsules
+  interference_cue(t.frame_dt, out);  // pass 2: the body's capsules
   hierarchy_cue(out, t.frame_dt);            // pass 3: parents before children
   remember_trusted(out);
+  if (need_fk) {
+    global_prev_ = global_;
+    have_global_prev_ = true;
+    for (int j = 0; j < n; ++j) prev_missing_[static_cast<std::size_t>(j)] = frame.state[static_cast<std::size_t>(j)] == JointState::missing;
+  }
 }
 
 template <class Limits>
@@ -938,6 +975,7 @@ void JointConfidence<Limits>::joint_cues(int j, const Frame& frame, const FrameT
   const JointState state = frame.state[ju];
   const float given = frame.confidence[ju];
   clear_labels(ju, out);
+  roll_step_[ju] = false;
   out.sensor[ju] = given >= 0.f ? given : (state == JointState::tracked ? 1.f : state == JointState::inferred ? 0.5f : 0.f);
   const int p = skeleton_.parent(j);
   unknown_[ju] = state == JointState::missing || (p >= 0 && unknown_[static_cast<std::size_t>(p)]);
@@ -976,6 +1014,7 @@ void JointConfidence<Limits>::clear_labels(std::size_t ju, ConfidenceLabels& out
 
 template <class Limits>
 void JointConfidence<Limits>::forget(std::size_t ju) noexcept {
+  roll_offset_[ju] = math::identity();
   have_prev_[ju] = false;
   have_prev_position_[ju] = false;
   latch_step_rad_[ju] = 0.f;
@@ -997,7 +1036,53 @@ float JointConfidence<Limits>::continuity_cue(int j, const glm::quat& q, const F
                                               bool& any_moving) noexcept {
   const ConfidenceConfig& c = config_;
   const auto ju = static_cast<std::size_t>(j);
+  // a roll step (roll_steps_keep_centres): never a flip (flip_latch), no jump for the speed
+  // and acceleration tests, and composed into the joint's roll offset (its hinge child is
+  // judged with it undone too)
+  // A roll step turns the bone about itself (its swing under a quarter of the step), or
+  // undoes its parent's roll step of this frame (the child turned back).
+  const int p = skeleton_.parent(j);
+  const glm::quat d = glm::conjugate(prev_rotation_[ju]) * q;
+  const bool judge_roll = c.roll_steps_keep_centres && have_global_prev_ && have_prev_[ju] && t.judge_time &&
+                          ((p >= 0 && roll_step_[static_cast<std::size_t>(p)]) ||
+                           math::angle(math::swing_twist(d, bone_axis_[ju]).swing) < 0.25f * math::angle(d));
+  roll_step_[ju] = judge_roll && math::angle(d) >= 0.5f * c.jump_latch_rad && keeps_centres(j, prev_rotation_[ju], q, frame);
   float cont = continuity(j, q, t.now, t.dt, t.judge_time, t.base, sensor_back, entries_[ju], any_moving);
+  if (judge_roll) {
+    const bool abrupt = cont >= 1.f && sudden_[ju] && !oscillating_[ju] && latch_step_rad_[ju] <= 0.f;
+    if (abrupt && !roll_step_[ju]) roll_step_[ju] = keeps_centres(j, prev_rotation_[ju], q, frame);
+    if (roll_step_[ju]) {
+      const glm::quat roll = math::normalize_or_identity(glm::conjugate(prev_rotation_[ju]) * q);
+      roll_offset_[ju] = math::normalize_or_identity(roll_offset_[ju] * roll);
+      // below the flip latch, the roll so far remembered as a flip is: its undo (in one step)
+      // is a resumption even where the limb no longer shows the roll then (straightened)
+      if (latch_step_rad_[ju] <= 0.f && c.resume_after_faults) {
+        flip_step_[ju] = roll_offset_[ju];
+        flip_rad_[ju] = math::angle(roll_offset_[ju]) >= 0.5f * c.jump_latch_rad ? math::angle(roll_offset_[ju]) : 0.f;
+        flip_until_s_[ju] = t.now + static_cast<double>(c.flip_memory_s);
+      }
+      // the joint's recent frames re-expressed in the new roll, so that no baseline spans the
+      // step; this frame continues the motion before it
+      for (int k = 0; k < ring_.count; ++k) {
+        RingEntry& e = ring_.at((ring_.head - 1 - k + detail_confidence::MotionRing::kFrames) % detail_confidence::MotionRing::kFrames, j);
+        e.rotation = e.rotation * roll;
+        e.velocity = glm::conjugate(roll) * e.velocity;
+      }
+      if (ring_.count > 0) {
+        const RingEntry& last = ring_.at((ring_.head - 1 + detail_confidence::MotionRing::kFrames) % detail_confidence::MotionRing::kFrames, j);
+        RingEntry& entry = entries_[ju];
+        entry.velocity = last.velocity;
+        entry.dt_s = last.dt_s;
+        entry.has_velocity = last.has_velocity;
+        entry.path_rad = last.path_rad;
+        entry.reversals = 0;
+      }
+      if (abrupt) {
+        cont = std::nextafter(1.f, 0.f);
+        sudden_[ju] = false;
+      }
+    }
+  }
   if (c.position_speed_max_m_s > 0.f && frame.has_positions && have_prev_[ju] && t.judge_time && have_prev_position_[ju]) {
     const float v = glm::length(frame.position_m[ju] - prev_position_[ju]) / static_cast<float>(t.dt);
     cont = std::max(cont, v / c.position_speed_max_m_s);
@@ -1016,11 +1101,17 @@ float JointConfidence<Limits>::range_of_motion_cue(int j, const glm::quat& q, co
   const ConfidenceConfig& c = config_;
   const auto ju = static_cast<std::size_t>(j);
   const bool judged = c.range_of_motion_enabled && c.range_of_motion_joints[ju];
-  float rom = !judged ? 0.f
-              : c.range_of_motion_hinge_bend_only
-                  ? (c.range_of_motion_hyperextension_only[ju] ? detail_confidence::hinge_hyperextension(limits_, j, q)
-                                                           : detail_confidence::hinge_bend_violation(limits_, j, q))
-                  : limits_.violation_rad(j, q);
+  auto score = [&](const glm::quat& r) {
+    return c.range_of_motion_hinge_bend_only
+               ? (c.range_of_motion_hyperextension_only[ju] ? detail_confidence::hinge_hyperextension(limits_, j, r)
+                                                        : detail_confidence::hinge_bend_violation(limits_, j, r))
+               : limits_.violation_rad(j, r);
+  };
+  float rom = judged ? score(q) : 0.f;
+  // below a joint whose roll steps changed its roll, the same centres read in the roll before them too
+  const int p = skeleton_.parent(j);
+  if (rom > 0.f && c.range_of_motion_hinge_bend_only && p >= 0 && math::angle(roll_offset_[static_cast<std::size_t>(p)]) > 1e-3f)
+    rom = std::min(rom, score(roll_offset_[static_cast<std::size_t>(p)] * q));
   if (judged && c.range_of_motion_convention_gated[ju] && convention_gate(ju, rom, t.now, t.frame_dt)) rom = 0.f;
   return rom;
 }
@@ -1109,6 +1200,44 @@ bool JointConfidence<Limits>::continuity_hold(std::size_t ju, float cont, const 
 }
 
 template <class Limits>
+bool JointConfidence<Limits>::keeps_centres(int j, const glm::quat& prev, const glm::quat& q, const Frame& frame) const noexcept {
+  // The joint centres (and end sites) below j relative to j, in the root's frame, now and
+  // before; and before, moved by j's step alone. A roll step moves them by less than a
+  // quarter of that (the children turned back by as much); motion moves them with it.
+  constexpr double kShare = 0.25;
+  constexpr double kSeen = 0.1;  // the roll must show: see below
+  const int p = skeleton_.parent(j);
+  if (p < 0) return false;
+  const auto ju = static_cast<std::size_t>(j);
+  const glm::quat root_now = glm::conjugate(global_.rotations[0]), root_prev = glm::conjugate(global_prev_.rotations[0]);
+  const glm::quat parent = root_prev * global_prev_.rotations[static_cast<std::size_t>(p)];
+  const glm::quat step = parent * q * glm::conjugate(prev) * glm::conjugate(parent);  // j's step, root frame
+  double moved = 0.0, alone = 0.0, reach = 0.0;
+  for (int k = j + 1; k < skeleton_.joint_count(); ++k) {
+    int a = skeleton_.parent(k);
+    while (a > j) a = skeleton_.parent(a);
+    if (a != j) continue;
+    const auto ku = static_cast<std::size_t>(k);
+    if (frame.state[ku] == JointState::missing || prev_missing_[ku]) return false;  // its place is unknown
+    for (int end = 0; end < 2; ++end) {
+      const glm::vec3& now = end ? global_.end_positions_m[ku] : global_.positions_m[ku];
+      const glm::vec3& before = end ? global_prev_.end_positions_m[ku] : global_prev_.positions_m[ku];
+      const glm::vec3 r_now = root_now * (now - global_.positions_m[ju]);
+      const glm::vec3 r_before = root_prev * (before - global_prev_.positions_m[ju]);
+      moved += static_cast<double>(glm::length(r_now - r_before));
+      alone += static_cast<double>(glm::length(step * r_before - r_before));
+      reach += static_cast<double>(glm::length(r_before));
+    }
+  }
+  // The step alone must move the subtree by at least a tenth of what a turn of that angle
+  // about an axis across it would (its chord times the reach): a subtree that lies along the
+  // step's axis (a foot below an ankle rolled about it, a nearly straight limb) shows
+  // nothing either way and is judged as any step. NaN: never a roll step.
+  const double chord = 2.0 * std::sin(0.5 * static_cast<double>(math::angle(step)));
+  return alone >= kSeen * chord * reach && alone > 0.0 && moved < kShare * alone;
+}
+
+template <class Limits>
 void JointConfidence<Limits>::flip_repair(int j, ConfidenceLabels& out) const noexcept {
   // its own roll turned back (right), or its parent's flip undone (left: the true local
   // rotation is the parent's flip times the measured one)
@@ -1123,11 +1252,10 @@ void JointConfidence<Limits>::flip_repair(int j, ConfidenceLabels& out) const no
 }
 
 template <class Limits>
-void JointConfidence<Limits>::interference_cue(const Frame& frame, double frame_dt, ConfidenceLabels& out) noexcept {
+void JointConfidence<Limits>::interference_cue(double frame_dt, ConfidenceLabels& out) noexcept {
   const ConfidenceConfig& c = config_;
   blamed_.fill(0.f);
-  if (c.interference_enabled && body_.capsule_count() > 0) {
-    forward_kinematics(skeleton_, frame.pose, global_);
+  if (c.interference_enabled && body_.capsule_count() > 0) {  // global_: this frame's (evaluate)
     const int count = body_.contacts(global_, contacts_.data(), kMaxContacts);
     blame_crossed_legs();
     blame_contacts(count, out);
