@@ -374,13 +374,15 @@ struct MotionRing {
   long long next_seq = 0;
 
   void setup() { joints.assign(static_cast<std::size_t>(kFrames) * kMaxJoints, Joint{}); }
+  /// The slot of the k-th newest frame (0: the newest).
+  int back(int k) const noexcept { return (head - 1 - k + kFrames) % kFrames; }
   void clear() noexcept { count = 0, head = 0, next_seq = 0; }
   Joint& at(int slot, int joint) noexcept { return joints[static_cast<std::size_t>(slot) * kMaxJoints + static_cast<std::size_t>(joint)]; }
   /// The slot of the newest frame at least `baseline_s` before `now` (the oldest held frame
   /// when the ring is full and none is that old); -1 when there is none yet.
   int base(double now, double baseline_s) const noexcept {
     for (int k = 0; k < count; ++k) {
-      const int slot = (head - 1 - k + kFrames) % kFrames;
+      const int slot = back(k);
       const double d = now - time_s[static_cast<std::size_t>(slot)];
       if (d < 0.0) return -1;  // the clock went back
       if (d >= baseline_s * (1.0 - 1e-3) || (k == kFrames - 1)) return slot;
@@ -736,7 +738,7 @@ float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now,
     if (have_prev_[ju] && roll_flip_[ju]) latch_step_rad_[ju] = flip_rad_[ju] = 0.f;
     return 0.f;
   }
-  const RingEntry& prev = ring_.at((ring_.head - 1 + detail_confidence::MotionRing::kFrames) % detail_confidence::MotionRing::kFrames, j);
+  const RingEntry& prev = ring_.at(ring_.back(0), j);
   // The single-frame step: flips, resumptions and frozen runs are events between two frames.
   const glm::quat d = glm::conjugate(prev_rotation_[ju]) * q;  // this frame's step, in the bone's frame
   const float step = glm::length(detail_confidence::rotation_vector(d));
@@ -1036,23 +1038,27 @@ float JointConfidence<Limits>::continuity_cue(int j, const glm::quat& q, const F
                                               bool& any_moving) noexcept {
   const ConfidenceConfig& c = config_;
   const auto ju = static_cast<std::size_t>(j);
-  // a roll step (roll_steps_keep_centres): never a flip (flip_latch), no jump for the speed
-  // and acceleration tests, and composed into the joint's roll offset (its hinge child is
-  // judged with it undone too)
-  // A roll step turns the bone about itself (its swing under a quarter of the step), or
-  // undoes its parent's roll step of this frame (the child turned back).
-  const int p = skeleton_.parent(j);
-  const glm::quat d = glm::conjugate(prev_rotation_[ju]) * q;
-  const bool judge_roll = c.roll_steps_keep_centres && have_global_prev_ && have_prev_[ju] && t.judge_time &&
-                          ((p >= 0 && roll_step_[static_cast<std::size_t>(p)]) ||
-                           math::angle(math::swing_twist(d, bone_axis_[ju]).swing) < 0.25f * math::angle(d));
-  roll_step_[ju] = judge_roll && math::angle(d) >= 0.5f * c.jump_latch_rad && keeps_centres(j, prev_rotation_[ju], q, frame);
+  // A roll step (roll_steps_keep_centres): a step of at least half the flip latch, or one the
+  // speed / acceleration tests fire on, that turns the bone about itself (its swing under a
+  // quarter of the step) or undoes its parent's roll step of this frame (the child turned
+  // back), and keeps every centre below. Judged before continuity(), so that flip_latch
+  // sees it, and for the abrupt steps after it; composed into the joint's roll offset (its
+  // hinge child is judged with it undone too).
+  const bool judge_roll = c.roll_steps_keep_centres && have_global_prev_ && have_prev_[ju] && t.judge_time;
+  const glm::quat d = math::normalize_or_identity(glm::conjugate(prev_rotation_[ju]) * q);
+  auto roll_step = [&] {
+    const int p = skeleton_.parent(j);
+    return ((p >= 0 && roll_step_[static_cast<std::size_t>(p)]) ||
+            math::angle(math::swing_twist(d, bone_axis_[ju]).swing) < 0.25f * math::angle(d)) &&
+           keeps_centres(j, prev_rotation_[ju], q, frame);
+  };
+  roll_step_[ju] = judge_roll && math::angle(d) >= 0.5f * c.jump_latch_rad && roll_step();
   float cont = continuity(j, q, t.now, t.dt, t.judge_time, t.base, sensor_back, entries_[ju], any_moving);
   if (judge_roll) {
     const bool abrupt = cont >= 1.f && sudden_[ju] && !oscillating_[ju] && latch_step_rad_[ju] <= 0.f;
-    if (abrupt && !roll_step_[ju]) roll_step_[ju] = keeps_centres(j, prev_rotation_[ju], q, frame);
+    if (abrupt && !roll_step_[ju]) roll_step_[ju] = roll_step();
     if (roll_step_[ju]) {
-      const glm::quat roll = math::normalize_or_identity(glm::conjugate(prev_rotation_[ju]) * q);
+      const glm::quat& roll = d;
       roll_offset_[ju] = math::normalize_or_identity(roll_offset_[ju] * roll);
       // below the flip latch, the roll so far remembered as a flip is: its undo (in one step)
       // is a resumption even where the limb no longer shows the roll then (straightened)
@@ -1064,12 +1070,12 @@ float JointConfidence<Limits>::continuity_cue(int j, const glm::quat& q, const F
       // the joint's recent frames re-expressed in the new roll, so that no baseline spans the
       // step; this frame continues the motion before it
       for (int k = 0; k < ring_.count; ++k) {
-        RingEntry& e = ring_.at((ring_.head - 1 - k + detail_confidence::MotionRing::kFrames) % detail_confidence::MotionRing::kFrames, j);
+        RingEntry& e = ring_.at(ring_.back(k), j);
         e.rotation = e.rotation * roll;
         e.velocity = glm::conjugate(roll) * e.velocity;
       }
       if (ring_.count > 0) {
-        const RingEntry& last = ring_.at((ring_.head - 1 + detail_confidence::MotionRing::kFrames) % detail_confidence::MotionRing::kFrames, j);
+        const RingEntry& last = ring_.at(ring_.back(0), j);
         RingEntry& entry = entries_[ju];
         entry.velocity = last.velocity;
         entry.dt_s = last.dt_s;
