@@ -811,11 +811,18 @@ struct Robustness {
   std::vector<std::string> worse_clips;         // each with its faulty frames' mean error, raw -> repaired
   double worst_ratio = 0;
   std::string worst_clip;
+  struct SlowRelease {  // one event's release, where to look
+    double release_s, start_s, length_s;
+    int type;
+    std::string clip, joints;  // the event's limb joints still flagged when its data was right again
+  };
+  std::vector<SlowRelease> slowest;  // the kSlowest longest releases, longest first
+  static constexpr std::size_t kSlowest = 5;
 };
 
 /// Adds one clip's release times and far-from-fault flags (the frames' flagged joints of kOurs).
 void add_robustness(const Options& o, const Skeleton& s, const eval::FaultedSequence& input, const std::vector<std::bitset<kMaxJoints>>& flagged,
-                    const std::vector<unsigned>& cues, Robustness& rb) {
+                    const std::vector<unsigned>& cues, const std::string& clip, Robustness& rb) {
   const std::size_t T = input.frames.size();
   // far frames: more than far_s from the nearest event's frames
   std::vector<double> start, end;
@@ -858,6 +865,16 @@ void add_robustness(const Options& o, const Skeleton& s, const eval::FaultedSequ
     const double released = f < T ? input.frames[f].time_s : input.frames[T - 1].time_s;
     rb.release_s.push_back(released - from);
     rb.release_type_s[static_cast<std::size_t>(e.type)].push_back(released - from);
+    if (released - from > 0.0) {
+      Robustness::SlowRelease sr{released - from, input.frames[static_cast<std::size_t>(e.first_frame)].time_s,
+                                 from - input.frames[static_cast<std::size_t>(e.first_frame)].time_s, static_cast<int>(e.type), clip, {}};
+      for (int j = 0; j < s.joint_count(); ++j)
+        if ((flagged[f - 1] & limb).test(static_cast<std::size_t>(j)))  // f > the frame the data was right again
+          sr.joints += (sr.joints.empty() ? "" : " ") + s.joint_name(j);
+      auto at = std::find_if(rb.slowest.begin(), rb.slowest.end(), [&](const Robustness::SlowRelease& x) { return x.release_s < sr.release_s; });
+      rb.slowest.insert(at, std::move(sr));
+      if (rb.slowest.size() > Robustness::kSlowest) rb.slowest.pop_back();
+    }
   }
 }
 
@@ -1112,7 +1129,7 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
           }
         }
       }
-      add_robustness(o, s, input, ours_flagged, ours_cues, r.robust);
+      add_robustness(o, s, input, ours_flagged, ours_cues, clip->name, r.robust);
       {
         double raw = 0, ours = 0;
         int faulty_frames = 0;
@@ -1468,6 +1485,14 @@ void write_robustness(const Options& o, const Results& r, Numbers& N, std::ostri
        << " | " << N(key + ".p95_s", percentile(v, 0.95), 3) << " | " << N(key + ".max_s", *std::max_element(v.begin(), v.end()), 3) << " |\n";
   }
   md << "\n";
+  if (!rb.slowest.empty()) {
+    md << "Slowest releases (where to look: `--trace CLIP`), with the event's joints and descendants still flagged on the last flagged frame:\n\n"
+       << "| clip | fault type | event from s | data right again after s | release s | still flagged |\n|---|---|---:|---:|---:|---|\n";
+    for (const Robustness::SlowRelease& x : rb.slowest)
+      md << "| " << x.clip << " | " << type_name(x.type) << " | " << Numbers::fmt(x.start_s, 2) << " | " << Numbers::fmt(x.length_s, 2) << " | " << Numbers::fmt(x.release_s, 3) << " | "
+         << x.joints << " |\n";
+    md << "\n";
+  }
 }
 
 Report write_report(const Options& o, const Context& cx, const Results& r, const KinectPart* kinect, double wall_s,

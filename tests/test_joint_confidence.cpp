@@ -702,17 +702,81 @@ TEST_CASE("Resumption: the step that ends a long flip or a freeze neither fires 
     const std::vector<ConfidenceLabels> m = run(with, mirrored(s, flip));
     check_flagged(s, m[30], er, Cue::continuity);
     for (std::size_t t = 60; t < 120; ++t) CHECK(m[t].label[static_cast<std::size_t>(er)] == Label::confident);
-    // a flip of 1.5 s: remembered by the default (2 s), forgotten by a memory of 1 s, whose
-    // undo then latches as a new flip and holds the tracker's good frames low
-    std::vector<Frame> longer = to_frames(synthetic_motion(s, 120));
-    for (std::size_t t = 30; t < 75; ++t)
+    // a roll flip of 4 s, longer than flip_memory_s, while the arm moves on: held and
+    // repaired in place until its undo, whatever the memory, and the undo is a resumption
+    std::vector<Frame> longer = to_frames(synthetic_motion(s, 200));
+    for (std::size_t t = 30; t < 150; ++t)
       longer[t].pose.local_rotations[ue] = math::normalize_or_identity(longer[t].pose.local_rotations[ue] * math::from_axis_angle(limits.limit(el).axis, 170.f * kDeg));
     ConfidenceConfig short_memory = on;
     short_memory.flip_memory_s = 1.f;
     JointConfidence<> forgetful(s, limits, short_memory);
-    const std::vector<ConfidenceLabels> l = run(with, longer), lf = run(forgetful, longer);
-    for (std::size_t t = 75; t < 120; ++t) CHECK(l[t].label[ue] == Label::confident);
-    CHECK(lf[75].label[ue] == Label::low);
+    for (JointConfidence<>* jc : {&with, &forgetful}) {
+      const std::vector<ConfidenceLabels> l = run(*jc, longer);
+      for (std::size_t t = 30; t < 150; ++t) {
+        CHECK(l[t].label[ue] == Label::low);
+        CHECK(l[t].flipped[ue]);
+      }
+      for (std::size_t t = 150; t < 200; ++t) CHECK(l[t].label[ue] == Label::confident);
+    }
+    // a jump that is no roll (the elbow swung 130 degrees off its bone) is held for
+    // jump_latch_max_s and remembered for flip_memory_s: its undo 1.5 s later is a resumption
+    // by default, and latches as a new jump with a memory of 1 s
+    const glm::vec3 across = glm::normalize(glm::cross(limits.limit(el).axis, limits.limit(el).reference + limits.limit(el).axis));
+    std::vector<Frame> swung = to_frames(synthetic_motion(s, 120));
+    for (std::size_t t = 30; t < 75; ++t)
+      swung[t].pose.local_rotations[ue] = math::normalize_or_identity(swung[t].pose.local_rotations[ue] * math::from_axis_angle(across, 130.f * kDeg));
+    const std::vector<ConfidenceLabels> sw = run(with, swung), sf = run(forgetful, swung);
+    CHECK(sw[31].label[ue] == Label::low);
+    CHECK_FALSE(sw[31].flipped[ue]);
+    for (std::size_t t = 75; t < 120; ++t) CHECK(sw[t].label[ue] == Label::confident);
+    CHECK(sf[75].label[ue] == Label::low);
+  }
+}
+
+TEST_CASE("A roll flip undone over several frames at a high rate is released", "[confidence][continuity]") {
+  // At 120 fps a tracker may turn a roll back over a few frames, none of them half the flip,
+  // after the arm has swung far from where the flip began: the hold ends once the roll since
+  // before the flip is back near none (about the flip's own axis, whatever the bone swung
+  // meanwhile), not at the end of the stream.
+  for (const Skeleton& s : all_skeletons()) {
+    INFO(s.name());
+    const std::vector<eval::Limb> limbs = eval::find_limbs(s);
+    const LimitTable limits = LimitTable::defaults_for(s);
+    const int hinge = limb_of(limbs, false, true)->hinge, upper = s.parent(hinge);
+    const auto uu = static_cast<std::size_t>(upper);
+    const glm::vec3 axis = glm::normalize(s.offset(hinge));  // the upper arm, in its own frame
+    const glm::vec3 across = glm::normalize(glm::cross(axis, std::abs(axis.x) < 0.9f ? glm::vec3(1.f, 0.f, 0.f) : glm::vec3(0.f, 1.f, 0.f)));
+    const int fps = 120, start = 120, stop = 480, ramp = 4, count = 720;  // a 3 s flip, undone over 4 frames
+    for (bool child_turned : {false, true}) {  // the flip in the bone's local rotation, or in its global one
+      INFO("child turned back: " << child_turned);
+      std::vector<Frame> frames = to_frames(synthetic_motion(s, count, fps));
+      for (int t = start; t < count; ++t) {
+        // the arm swings 100 degrees off the motion during the flip, and stays there
+        const float swing = 100.f * kDeg * std::min(1.f, static_cast<float>(t - start) / static_cast<float>(stop - start));
+        const float share = t < stop ? 1.f : std::max(0.f, 1.f - static_cast<float>(t - stop + 1) / static_cast<float>(ramp));
+        const glm::quat roll = math::from_axis_angle(axis, share * 170.f * kDeg);
+        glm::quat& r = frames[static_cast<std::size_t>(t)].pose.local_rotations[uu];
+        glm::quat& h = frames[static_cast<std::size_t>(t)].pose.local_rotations[static_cast<std::size_t>(hinge)];
+        r = math::normalize_or_identity(r * math::from_axis_angle(across, swing) * roll);
+        if (child_turned) h = math::normalize_or_identity(glm::conjugate(roll) * h);
+      }
+      ConfidenceConfig c;
+      c.range_of_motion_enabled = false;  // continuity alone
+      c.interference_enabled = false;
+      JointConfidence<> jc(s, limits, c);
+      const std::vector<ConfidenceLabels> l = run(jc, frames);
+      CHECK(l[static_cast<std::size_t>(start)].flipped[uu]);
+      for (int t = start; t < stop; ++t) CHECK(l[static_cast<std::size_t>(t)].label[uu] == Label::low);
+      // the steps of the undo are as fast as a jump: held for continuity_hold_s after them, then
+      // trusted (at most the baseline later: its span still holds the last step), the arm and
+      // the limb below it
+      const double done_s = frames[static_cast<std::size_t>(stop + ramp - 1)].time_s + static_cast<double>(c.continuity_hold_s) + c.continuity_baseline_s;
+      for (int t = stop + ramp; t < count; ++t)
+        if (frames[static_cast<std::size_t>(t)].time_s > done_s + 1e-6) {
+          CHECK(l[static_cast<std::size_t>(t)].label[uu] == Label::confident);
+          CHECK(l[static_cast<std::size_t>(t)].label[static_cast<std::size_t>(hinge)] == Label::confident);
+        }
+    }
   }
 }
 

@@ -17,12 +17,14 @@
 //                    JITTER (two consecutive fast velocity reversals), FROZEN (a joint that
 //                    moved before repeats exactly the same rotation for `frozen_s`
 //                    while the body moves), a FLIP (a single step of 120 degrees or
-//                    more out of a trusted rotation, held until the step back, or for
+//                    more out of a trusted rotation, held until the step back: a roll
+//                    flip for as long as that takes, any other for at most
 //                    jump_latch_max_s), and
 //                    optionally the speed of the measured joint position (m/s). A firing
 //                    continuity cue holds the joint low for `continuity_hold_s`. The step
 //                    that ENDS a fault already seen (out of a frozen run, undoing a recorded
-//                    flip) is a resumption: it neither fires nor holds (resume_after_faults).
+//                    flip in one step or within the baseline) is a resumption: it neither
+//                    fires nor holds (resume_after_faults).
 //                    A ROLL STEP -- a step that moves no joint centre below the joint, because
 //                    its children turn back by as much (a tracker's twist flip that keeps
 //                    the centres) below the flip latch fires no speed or acceleration test; the
@@ -82,6 +84,7 @@
 
 #include <algorithm>
 #include <array>
+#include <limits>
 #include <cmath>
 #include <cstdint>
 #include <string>
@@ -201,16 +204,19 @@ struct ConfidenceConfig {
   /// at 30 fps outside data defects is 104) out of a trusted rotation is a flip, never
   /// motion (out of a flagged one it is as likely the fault ending): the joint is then held
   /// low until a step back of at least half that size, or until it is back within half that
-  /// angle of where it was before the flip, or for at most jump_latch_max_s. Tracker flips
-  /// (a bone's roll turned by 180 degrees) last longer than continuity_hold_s. 0 disables.
+  /// angle of where it was before the flip. A ROLL FLIP (the bone turned about itself) is
+  /// held so for as long as that takes, since no limb rolls that fast and its undo tells
+  /// when the tracker's roll is right again; any other jump for at most jump_latch_max_s.
+  /// Tracker flips last longer than continuity_hold_s. 0 disables.
   float jump_latch_rad = 2.094f;
   float jump_latch_max_s = 0.5f;
-  /// How long a flip is remembered (s): for this long after it, the step that undoes it is
-  /// a resumption (below), also once the latch has expired. Longer than jump_latch_max_s,
-  /// so that the undo of a flip that outlasted the latch is not taken for a new flip and
-  /// held low on the tracker's first good frames; not for ever, since a garbage step
-  /// would then make some unrelated step seconds later a resumption (measured against
-  /// 1 s: docs/confidence.md, "Resumption").
+  /// How long a jump that is no roll flip is remembered (s), and a roll flip once its hold
+  /// ended other than by its undo: for this long, the step that undoes it is a resumption
+  /// (below), also once the latch has expired. Longer than jump_latch_max_s, so that the
+  /// undo of a jump that outlasted the latch is not taken for a new one and held low on the
+  /// tracker's first good frames; not for ever, since a garbage step would then make some
+  /// unrelated step seconds later a resumption (measured against 1 s: docs/confidence.md,
+  /// "Resumption"). A held roll flip is remembered until its undo.
   float flip_memory_s = 2.0f;
   /// Jitter test (a joint shaking while the tracker loses lock): a REVERSAL is a frame whose
   /// angular velocity and the one a baseline earlier both exceed jitter_speed_min_rad_s and
@@ -228,7 +234,8 @@ struct ConfidenceConfig {
   float frozen_epsilon_rad = 1e-6f;
   /// Resumption (on by default): the step that ends a fault the cue has seen -- the step
   /// out of a frozen run, the step that undoes a recorded flip (also after the latch
-  /// expired, for up to flip_memory_s after the flip) -- neither fires nor holds,
+  /// expired, for up to flip_memory_s after the flip; in one frame, or from the baseline
+  /// frame after the flip, continuity_baseline_s back) -- neither fires nor holds,
   /// and ends a running hold. Off, such a step fired
   /// and held the joint low for continuity_hold_s on the tracker's first good frames
   /// again (and the undo of a flip longer than jump_latch_max_s latched as a new flip):
@@ -485,7 +492,7 @@ class JointConfidence {
                    RingEntry& entry, bool& any_moving) noexcept;
   // continuity()'s parts: d is this frame's single-frame step, `step` its angle.
   /// A step that ends a fault already seen (true: the chain restarts, nothing fires).
-  bool resumption(std::size_t ju, const glm::quat& d, float step, double now, bool sensor_back) noexcept;
+  bool resumption(std::size_t ju, const glm::quat& q, const glm::quat& d, float step, double now, int base, bool sensor_back) noexcept;
   /// Speed, acceleration, jitter and excess path over the baseline; fills entry's velocity.
   float over_baseline(int j, const glm::quat& q, double now, int base, RingEntry& entry) noexcept;
   void acceleration(std::size_t ju, const glm::vec3& w, float speed, double span, const RingEntry& b, float& cont) noexcept;
@@ -743,7 +750,7 @@ float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now,
   const glm::quat d = glm::conjugate(prev_rotation_[ju]) * q;  // this frame's step, in the bone's frame
   const float step = glm::length(detail_confidence::rotation_vector(d));
   float cont = 0.f;
-  if (resumption(ju, d, step, now, sensor_back)) {
+  if (resumption(ju, q, d, step, now, base, sensor_back)) {
     latch_step_rad_[ju] = 0.f;
     chain_seq_[ju] = ring_.next_seq;
   } else {
@@ -757,7 +764,8 @@ float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now,
 }
 
 template <class Limits>
-bool JointConfidence<Limits>::resumption(std::size_t ju, const glm::quat& d, float step, double now, bool sensor_back) noexcept {
+bool JointConfidence<Limits>::resumption(std::size_t ju, const glm::quat& q, const glm::quat& d, float step, double now, int base,
+                                         bool sensor_back) noexcept {
   // RESUMPTION: the step that ends a fault already seen is the tracker coming back, not a
   // new jump -- (a) the step out of a frozen run (the stale value is replaced by the
   // current one), (b) the step that undoes a recorded flip (its composition with the
@@ -771,9 +779,22 @@ bool JointConfidence<Limits>::resumption(std::size_t ju, const glm::quat& d, flo
   bool& resumed = resumed_[ju];
   resumed = c.resume_after_faults && ((step >= c.frozen_epsilon_rad && frozen_active_[ju]) || sensor_back);
   if (flip_rad_[ju] > 0.f && now >= flip_until_s_[ju]) flip_rad_[ju] = 0.f;
-  if (c.resume_after_faults && flip_rad_[ju] > 0.f && step >= 0.5f * flip_rad_[ju] && math::angle(d * flip_step_[ju]) < 0.5f * flip_rad_[ju]) {
-    resumed = true;
-    flip_rad_[ju] = 0.f;
+  if (c.resume_after_faults && flip_rad_[ju] > 0.f) {
+    // the undo in one step, or for a held roll flip (held until its undo) over the continuity
+    // baseline too: a tracker turning the roll back over a few frames at a high rate (at 30 fps
+    // the baseline is the single step)
+    const auto undoes = [&](const glm::quat& u) { return math::angle(u) >= 0.5f * flip_rad_[ju] && math::angle(u * flip_step_[ju]) < 0.5f * flip_rad_[ju]; };
+    const bool in_chain = latch_step_rad_[ju] > 0.f && roll_flip_[ju] && base >= 0 && ring_.seq[static_cast<std::size_t>(base)] >= chain_seq_[ju] &&
+                          ring_.time_s[static_cast<std::size_t>(base)] >= flip_at_s_[ju];  // a baseline after the flip
+    const auto rolls_back = [&](const glm::quat& u) {  // an undo about the flip's own axis, as the flip was
+      const glm::vec3 axis = detail_confidence::rotation_vector(flip_step_[ju]);
+      const float len = glm::length(axis);
+      return undoes(u) && len > 0.f && math::angle(math::swing_twist(u, axis / len).swing) < 0.25f * math::angle(u);
+    };
+    if (undoes(d) || (in_chain && rolls_back(glm::conjugate(ring_.at(base, static_cast<int>(ju)).rotation) * q))) {
+      resumed = true;
+      flip_rad_[ju] = 0.f;
+    }
   }
   return resumed;
 }
@@ -853,6 +874,8 @@ void JointConfidence<Limits>::flip_latch(int j, const glm::quat& q, const glm::q
   if (latch_step_rad_[ju] > 0.f &&
       (step >= 0.5f * latch_step_rad_[ju] || now >= latch_until_s_[ju] || math::geodesic_angle(q, latch_from_[ju]) < 0.5f * latch_step_rad_[ju])) {
     latch_step_rad_[ju] = 0.f;  // released (flipped back, or back where it was); this frame's step still counts
+    // a roll flip's hold ended other than by its undo: remembered for flip_memory_s more
+    if (roll_flip_[ju]) flip_until_s_[ju] = std::min(flip_until_s_[ju], now + static_cast<double>(config_.flip_memory_s));
   } else if (config_.jump_latch_rad > 0.f && step >= config_.jump_latch_rad && was_confident_[ju]) {
     // only out of a trusted rotation: a large step out of a flagged one (garbage, a
     // fault) is as likely the tracker coming back; the speed test still flags it
@@ -878,12 +901,16 @@ void JointConfidence<Limits>::record_flip(int j, const glm::quat& q, const glm::
   flip_twist_[ju] = st.twist;
   flip_at_s_[ju] = now;
   follows_parent_flip(j, q, step, now);
-  latch_until_s_[ju] = now + static_cast<double>(roll_flip_[ju] ? std::max(c.jump_latch_max_s, c.flip_memory_s) : c.jump_latch_max_s);
-  // The record outlives the latch (an undo after it still is an undo) but not for
-  // ever: state older than that must not change labels (a garbage step would otherwise
+  // A roll flip is no motion (no limb rolls that fast) and tells which roll the tracker
+  // reports in: held, and remembered, until it is undone (resumption) or the joint is
+  // lost, however long the person moves on meanwhile.
+  // Another jump's record outlives its latch (an undo after it still is an undo) but not
+  // for ever: state older than that must not change labels (a garbage step would otherwise
   // turn some unrelated step seconds later into a "resumption";
   // tests/test_pipeline_abuse.cpp checks recovery within 30 frames).
-  flip_until_s_[ju] = now + static_cast<double>(c.flip_memory_s);
+  constexpr double kUntilUndone = std::numeric_limits<double>::infinity();
+  latch_until_s_[ju] = roll_flip_[ju] ? kUntilUndone : now + static_cast<double>(c.jump_latch_max_s);
+  flip_until_s_[ju] = roll_flip_[ju] ? kUntilUndone : now + static_cast<double>(c.flip_memory_s);
 }
 
 template <class Limits>
@@ -1066,6 +1093,7 @@ float JointConfidence<Limits>::continuity_cue(int j, const glm::quat& q, const F
         flip_step_[ju] = roll_offset_[ju];
         flip_rad_[ju] = math::angle(roll_offset_[ju]) >= 0.5f * c.jump_latch_rad ? math::angle(roll_offset_[ju]) : 0.f;
         flip_until_s_[ju] = t.now + static_cast<double>(c.flip_memory_s);
+        flip_at_s_[ju] = t.now;
       }
       // the joint's recent frames re-expressed in the new roll, so that no baseline spans the
       // step; this frame continues the motion before it
