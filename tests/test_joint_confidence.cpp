@@ -733,18 +733,33 @@ TEST_CASE("Resumption: the step that ends a long flip or a freeze neither fires 
   }
 }
 
+/// The left upper arm, its hinge (the elbow) and its bone axis in its own frame, for the tests
+/// of rolls at a high rate; judged by continuity alone.
+struct UpperArm {
+  LimitTable limits;
+  int hinge, upper;
+  glm::vec3 axis;
+  ConfidenceConfig config;
+  explicit UpperArm(const Skeleton& s)
+      : limits(LimitTable::defaults_for(s)), hinge(limb_of(eval::find_limbs(s), false, true)->hinge), upper(s.parent(hinge)),
+        axis(glm::normalize(s.offset(hinge))) {
+    config.range_of_motion_enabled = false;
+    config.interference_enabled = false;
+  }
+};
+
 TEST_CASE("A roll flip undone over several frames at a high rate is released", "[confidence][continuity]") {
   // At 120 fps a tracker may turn a roll back over a few frames, none of them half the flip,
-  // after the arm has swung far from where the flip began: the hold ends once the roll since
-  // before the flip is back near none (about the flip's own axis, whatever the bone swung
-  // meanwhile), not at the end of the stream.
+  // after the arm has swung far from where the flip began (so it is not back where it was):
+  // the undo is found from the baseline frame after the flip too, and the hold that lasts
+  // until the undo ends, not at the end of the stream.
   for (const Skeleton& s : all_skeletons()) {
     INFO(s.name());
-    const std::vector<eval::Limb> limbs = eval::find_limbs(s);
-    const LimitTable limits = LimitTable::defaults_for(s);
-    const int hinge = limb_of(limbs, false, true)->hinge, upper = s.parent(hinge);
+    const UpperArm arm(s);
+    const LimitTable& limits = arm.limits;
+    const int hinge = arm.hinge, upper = arm.upper;
     const auto uu = static_cast<std::size_t>(upper);
-    const glm::vec3 axis = glm::normalize(s.offset(hinge));  // the upper arm, in its own frame
+    const glm::vec3 axis = arm.axis;
     const glm::vec3 across = glm::normalize(glm::cross(axis, std::abs(axis.x) < 0.9f ? glm::vec3(1.f, 0.f, 0.f) : glm::vec3(0.f, 1.f, 0.f)));
     const int fps = 120, start = 120, stop = 480, ramp = 4, count = 720;  // a 3 s flip, undone over 4 frames
     for (bool child_turned : {false, true}) {  // the flip in the bone's local rotation, or in its global one
@@ -760,9 +775,7 @@ TEST_CASE("A roll flip undone over several frames at a high rate is released", "
         r = math::normalize_or_identity(r * math::from_axis_angle(across, swing) * roll);
         if (child_turned) h = math::normalize_or_identity(glm::conjugate(roll) * h);
       }
-      ConfidenceConfig c;
-      c.range_of_motion_enabled = false;  // continuity alone
-      c.interference_enabled = false;
+      const ConfidenceConfig& c = arm.config;
       JointConfidence<> jc(s, limits, c);
       const std::vector<ConfidenceLabels> l = run(jc, frames);
       CHECK(l[static_cast<std::size_t>(start)].flipped[uu]);
@@ -777,6 +790,29 @@ TEST_CASE("A roll flip undone over several frames at a high rate is released", "
           CHECK(l[static_cast<std::size_t>(t)].label[static_cast<std::size_t>(hinge)] == Label::confident);
         }
     }
+  }
+}
+
+TEST_CASE("A flip ramped in over a few frames at a high rate: its undo is no new flip", "[confidence][continuity]") {
+  // The calibration's flip is a step of jump_latch_rad within 1/30 s (one frame at 30 fps). At
+  // 120 fps a tracker may turn the roll over 3 frames, no step reaching the latch, and back in
+  // one: the speed test flags the turn, and the step back must be its undo (a resumption), not
+  // a new flip of the flipped roll trusted meanwhile, held while the tracker is right again.
+  for (const Skeleton& s : all_skeletons()) {
+    INFO(s.name());
+    const UpperArm arm(s);
+    const auto uu = static_cast<std::size_t>(arm.upper);
+    const int fps = 120, start = 120, stop = 240, ramp = 3, count = 480;  // a 1 s flip, ramped in over 3 frames
+    std::vector<Frame> frames = to_frames(synthetic_motion(s, count, fps));
+    for (int t = start; t < stop; ++t) {
+      const float share = std::min(1.f, static_cast<float>(t - start + 1) / static_cast<float>(ramp));
+      glm::quat& r = frames[static_cast<std::size_t>(t)].pose.local_rotations[uu];
+      r = math::normalize_or_identity(r * math::from_axis_angle(arm.axis, share * 180.f * kDeg));
+    }
+    JointConfidence<> jc(s, arm.limits, arm.config);
+    const std::vector<ConfidenceLabels> l = run(jc, frames);
+    check_flagged(s, l[static_cast<std::size_t>(start + ramp - 1)], arm.upper, Cue::continuity);
+    for (int t = stop; t < count; ++t) CHECK(l[static_cast<std::size_t>(t)].label[uu] == Label::confident);
   }
 }
 

@@ -373,6 +373,7 @@ struct MotionRing {
     int reversals = 0;        ///< consecutive velocity reversals (the jitter test)
     double path_rad = 0.0;    ///< the single-frame steps summed since the chain started
     bool has_velocity = false;
+    bool trusted = false;     ///< the joint was confident and judged at this frame (set after its labels)
   };
   std::vector<Joint> joints;  // kFrames x kMaxJoints
   std::array<double, kFrames> time_s{};
@@ -499,8 +500,8 @@ class JointConfidence {
   void jitter(std::size_t ju, const glm::vec3& w, float speed, const RingEntry& b, RingEntry& entry, float& cont) noexcept;
   void excess_path(std::size_t ju, float speed, double span, const RingEntry& b, const RingEntry& entry, float& cont) noexcept;
   /// The flip latch: released by the step back (or its time limit), set by a large step.
-  void flip_latch(int j, const glm::quat& q, const glm::quat& d, float step, double now) noexcept;
-  void record_flip(int j, const glm::quat& q, const glm::quat& d, float step, double now) noexcept;
+  void flip_latch(int j, const glm::quat& q, const glm::quat& d, float step, double now, int base) noexcept;
+  void record_flip(int j, const glm::quat& q, const glm::quat& from, const glm::quat& d, float step, double now) noexcept;
   /// The child's step that undoes its parent's roll flip in the same frame.
   void follows_parent_flip(int j, const glm::quat& q, float step, double now) noexcept;
   /// The frozen run's bookkeeping (still_s_, ever_moved_, any_moving).
@@ -585,6 +586,7 @@ class JointConfidence {
   std::array<bool, kMaxJoints> prev_missing_{};     ///< the previous frame's sensor state was missing
   std::array<glm::quat, kMaxJoints> roll_offset_{};  ///< the roll steps of the joint since its data began, composed
   std::array<bool, kMaxJoints> roll_step_{};          ///< this frame's step of the joint keeps every centre below it
+  std::array<double, kMaxJoints> roll_step_at_s_{};   ///< when the joint's last roll step was
   /// The step prev -> q of joint j keeps every joint centre below j (ConfidenceConfig::roll_steps_keep_centres).
   bool keeps_centres(int j, const glm::quat& prev, const glm::quat& q, const Frame& frame) const noexcept;
   std::array<Contact, kMaxContacts> contacts_{};
@@ -693,6 +695,7 @@ template <class Limits>
 void JointConfidence<Limits>::reset() noexcept {
   have_global_prev_ = false;
   roll_step_.fill(false);
+  roll_step_at_s_.fill(-std::numeric_limits<double>::infinity());
   prev_missing_.fill(false);
   roll_offset_.fill(math::identity());
   have_time_ = false;
@@ -756,7 +759,7 @@ float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now,
   } else {
     entry.path_rad = prev.path_rad + static_cast<double>(step);
     cont = over_baseline(j, q, now, base, entry);
-    flip_latch(j, q, d, step, now);
+    flip_latch(j, q, d, step, now, base);
     if (latch_step_rad_[ju] > 0.f) cont = std::max(cont, 1.f);
   }
   frozen_run(ju, step, dt, any_moving);
@@ -868,7 +871,7 @@ void JointConfidence<Limits>::excess_path(std::size_t ju, float speed, double sp
 }
 
 template <class Limits>
-void JointConfidence<Limits>::flip_latch(int j, const glm::quat& q, const glm::quat& d, float step, double now) noexcept {
+void JointConfidence<Limits>::flip_latch(int j, const glm::quat& q, const glm::quat& d, float step, double now, int base) noexcept {
   // flips: held until the step back (or the latch's time limit)
   const auto ju = static_cast<std::size_t>(j);
   if (latch_step_rad_[ju] > 0.f &&
@@ -876,19 +879,37 @@ void JointConfidence<Limits>::flip_latch(int j, const glm::quat& q, const glm::q
     latch_step_rad_[ju] = 0.f;  // released (flipped back, or back where it was); this frame's step still counts
     // a roll flip's hold ended other than by its undo: remembered for flip_memory_s more
     if (roll_flip_[ju]) flip_until_s_[ju] = std::min(flip_until_s_[ju], now + static_cast<double>(config_.flip_memory_s));
-  } else if (config_.jump_latch_rad > 0.f && step >= config_.jump_latch_rad && was_confident_[ju]) {
+  } else if (config_.jump_latch_rad > 0.f) {
     // only out of a trusted rotation: a large step out of a flagged one (garbage, a
     // fault) is as likely the tracker coming back; the speed test still flags it
-    record_flip(j, q, d, step, now);
+    if (step >= config_.jump_latch_rad && was_confident_[ju]) {
+      record_flip(j, q, prev_rotation_[ju], d, step, now);
+    } else if (config_.resume_after_faults && latch_step_rad_[ju] <= 0.f && base >= 0 && ring_.seq[static_cast<std::size_t>(base)] >= chain_seq_[ju] &&
+               ring_.at(base, j).trusted && !roll_step_[ju] && roll_step_at_s_[ju] < ring_.time_s[static_cast<std::size_t>(base)]) {
+      // such a turn within the baseline (a flip ramped in over a few frames above 30 fps) out
+      // of a trusted rotation is left to the speed test, which holds it, but remembered as a
+      // flip is, so that its undo is a resumption, not a new flip of a trusted wrong roll (a
+      // turn made of roll steps that keep every centre is left to that rule)
+      const glm::quat db = glm::conjugate(ring_.at(base, j).rotation) * q;
+      const float turn = math::angle(db);
+      if (turn >= config_.jump_latch_rad) {
+        flip_step_[ju] = db;
+        flip_rad_[ju] = turn;
+        roll_flip_[ju] = false;  // no hold to repair in place
+        flip_at_s_[ju] = now;
+        flip_until_s_[ju] = now + static_cast<double>(config_.flip_memory_s);
+      }
+    }
   }
 }
 
 template <class Limits>
-void JointConfidence<Limits>::record_flip(int j, const glm::quat& q, const glm::quat& d, float step, double now) noexcept {
+void JointConfidence<Limits>::record_flip(int j, const glm::quat& q, const glm::quat& from, const glm::quat& d, float step,
+                                          double now) noexcept {
   const ConfidenceConfig& c = config_;
   const auto ju = static_cast<std::size_t>(j);
   latch_step_rad_[ju] = step;
-  latch_from_[ju] = prev_rotation_[ju];
+  latch_from_[ju] = from;
   flip_step_[ju] = d;
   flip_rad_[ju] = step;
   // A ROLL FLIP (the step turns the bone about itself, where it points stays: its swing
@@ -1085,6 +1106,7 @@ float JointConfidence<Limits>::continuity_cue(int j, const glm::quat& q, const F
     const bool abrupt = cont >= 1.f && sudden_[ju] && !oscillating_[ju] && latch_step_rad_[ju] <= 0.f;
     if (abrupt && !roll_step_[ju]) roll_step_[ju] = roll_step();
     if (roll_step_[ju]) {
+      roll_step_at_s_[ju] = t.now;
       const glm::quat& roll = d;
       roll_offset_[ju] = math::normalize_or_identity(roll_offset_[ju] * roll);
       // below the flip latch, the roll so far remembered as a flip is: its undo (in one step)
@@ -1407,6 +1429,7 @@ void JointConfidence<Limits>::remember_trusted(const ConfidenceLabels& out) noex
   for (int j = 0; j < skeleton_.joint_count(); ++j) {
     const auto ju = static_cast<std::size_t>(j);
     was_confident_[ju] = out.label[ju] == Label::confident && chain_seq_[ju] < ring_.next_seq - 1;
+    if (ring_.count > 0) ring_.at(ring_.back(0), j).trusted = was_confident_[ju];
   }
 }
 
