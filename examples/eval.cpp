@@ -802,8 +802,15 @@ struct Robustness {
   std::vector<double> clean_mm;                 // per clean frame: output error (raw input = truth there)
   double worst_clean_mm = 0, worst_clean_s = 0; // the worst clean frame, and where
   std::string worst_clean_clip;
+  struct CleanWorst {  // one clip's worst clean frame
+    double mm, time_s;
+    std::string clip;
+  };
+  std::vector<CleanWorst> clean_worst;  // per clip with clean frames, in the order evaluated
   long long far_frames = 0, far_flagged = 0;    // frames farther than --far-s from every fault; with a flagged joint
   std::array<long long, kCues> far_by_cue{};    // far frames with a joint flagged by each Cue (index = Cue)
+  std::array<long long, kMaxJoints> far_by_joint{};           // far frames on which each joint is flagged
+  std::vector<std::pair<long long, std::string>> far_by_clip;  // far frames with a flagged joint, per clip
   std::vector<double> release_s;                // per event: data right again -> every joint of the event's limbs trusted
   std::array<std::vector<double>, kTypes> release_type_s;
   long long release_censored = 0;               // events whose flags outlasted the next fault or the clip
@@ -831,15 +838,19 @@ void add_robustness(const Options& o, const Skeleton& s, const eval::FaultedSequ
     start.push_back(input.frames[static_cast<std::size_t>(e.first_frame)].time_s);
     end.push_back(input.frames[std::min(T - 1, static_cast<std::size_t>(e.first_frame + e.frame_count - 1))].time_s);
   }
+  long long clip_far_flagged = 0;
   for (std::size_t t = 0; t < T; ++t) {
     const double ts = input.frames[t].time_s;
     bool far = true;
     for (std::size_t k = 0; k < start.size() && far; ++k) far = ts < start[k] - o.far_s || ts > end[k] + o.far_s;
     if (!far) continue;
     ++rb.far_frames;
-    rb.far_flagged += flagged[t].any();
+    clip_far_flagged += flagged[t].any();
     for (std::size_t c = 1; c < rb.far_by_cue.size(); ++c) rb.far_by_cue[c] += (cues[t] >> c) & 1u;
+    for (std::size_t j = 0; j < kMaxJoints; ++j) rb.far_by_joint[j] += flagged[t].test(j);
   }
+  rb.far_flagged += clip_far_flagged;
+  if (clip_far_flagged > 0) rb.far_by_clip.emplace_back(clip_far_flagged, clip);
   // release: from the first frame after the event whose joints are all right again, to the
   // first frame with no flagged joint in the event's limbs (its joints and their descendants)
   for (const eval::FaultEvent& e : input.events) {
@@ -1069,6 +1080,9 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
             }
             if (!ct.faulty[t]) {
               r.robust.clean_mm.push_back(1000.0 * err);
+              std::vector<Robustness::CleanWorst>& cw = r.robust.clean_worst;
+              if (cw.empty() || cw.back().clip != clip->name) cw.push_back({1000.0 * err, frame.time_s, clip->name});
+              else if (1000.0 * err > cw.back().mm) cw.back() = {1000.0 * err, frame.time_s, clip->name};
               if (1000.0 * err > r.robust.worst_clean_mm) {
                 r.robust.worst_clean_mm = 1000.0 * err;
                 r.robust.worst_clean_s = frame.time_s;
@@ -1445,7 +1459,7 @@ struct Report {
 };
 
 /// The do-no-harm figures of posegraft (Robustness) as a report section and numbers.
-void write_robustness(const Options& o, const Results& r, Numbers& N, std::ostringstream& md) {
+void write_robustness(const Options& o, const Skeleton& skel, const Results& r, Numbers& N, std::ostringstream& md) {
   const Robustness& rb = r.robust;
   const DetectionStats& d = r.detection[kOurs];
   md << "## Do no harm (posegraft, at " << Numbers::fmt(o.rate_hz, 0) << " Hz)\n\n";
@@ -1459,11 +1473,35 @@ void write_robustness(const Options& o, const Results& r, Numbers& N, std::ostri
   md << "| clean frames changed, 99th percentile mm | " << N("robust.clean_p99_mm", percentile(rb.clean_mm, 0.99), 1) << " |\n";
   md << "| clean frames changed, max mm | " << N("robust.clean_max_mm", rb.clean_mm.empty() ? NAN : rb.worst_clean_mm, 1) << " ("
      << (rb.worst_clean_clip.empty() ? "-" : rb.worst_clean_clip + " at " + Numbers::fmt(rb.worst_clean_s, 2) + " s") << ") |\n";
+  {
+    std::vector<Robustness::CleanWorst> cw = rb.clean_worst;
+    std::sort(cw.begin(), cw.end(), [](const auto& a, const auto& b) { return a.mm != b.mm ? a.mm > b.mm : a.clip < b.clip; });
+    long long over = 0;
+    for (const Robustness::CleanWorst& x : cw) over += x.mm > 30.0;
+    md << "| clips whose worst clean frame changed more than 30 mm | " << N.count("robust.clips_clean_over_30mm", over) << " of "
+       << N.count("robust.clips_with_clean_frames", static_cast<long long>(cw.size()));
+    for (std::size_t i = 0; i < cw.size() && i < 5 && cw[i].mm > 30.0; ++i)
+      md << (i ? ", " : ": ") << cw[i].clip << " " << Numbers::fmt(cw[i].mm, 1) << " mm at " << Numbers::fmt(cw[i].time_s, 2) << " s";
+    md << " |\n";
+  }
   md << "| far frames with a flagged joint % | " << N("robust.far_flagged_pct", share(rb.far_flagged, rb.far_frames), 2) << " (of "
      << N.count("robust.far_frames", rb.far_frames) << "; by the cue of a flagged joint:";
   for (Cue c : {Cue::sensor, Cue::continuity, Cue::range_of_motion, Cue::interference, Cue::hierarchy})
     md << " " << to_string(c) << " " << N(std::string("robust.far_flagged_pct.") + to_string(c), share(rb.far_by_cue[static_cast<std::size_t>(c)], rb.far_frames), 2);
   md << ") |\n";
+  md << "| far frames with a flagged joint, where | ";
+  {
+    std::vector<std::pair<long long, std::string>> clips = rb.far_by_clip;
+    std::sort(clips.begin(), clips.end(), [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });
+    for (std::size_t i = 0; i < clips.size() && i < 5; ++i) md << (i ? ", " : "clips: ") << clips[i].second << " " << clips[i].first;
+    std::vector<std::pair<long long, int>> joints;
+    for (int j = 0; j < skel.joint_count(); ++j)
+      if (rb.far_by_joint[static_cast<std::size_t>(j)] > 0) joints.emplace_back(rb.far_by_joint[static_cast<std::size_t>(j)], j);
+    std::sort(joints.begin(), joints.end(), [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });
+    for (std::size_t i = 0; i < joints.size() && i < 6; ++i) md << (i ? ", " : "; joints: ") << skel.joint_name(joints[i].second) << " " << joints[i].first;
+    if (clips.empty()) md << "-";
+  }
+  md << " |\n";
   md << "| release after a fault, median s | " << N("robust.release_median_s", rb.release_s.empty() ? NAN : percentile(rb.release_s, 0.5), 3) << " |\n";
   md << "| release after a fault, 95th percentile s | " << N("robust.release_p95_s", rb.release_s.empty() ? NAN : percentile(rb.release_s, 0.95), 3) << " |\n";
   md << "| release after a fault, max s | " << N("robust.release_max_s", rb.release_s.empty() ? NAN : *std::max_element(rb.release_s.begin(), rb.release_s.end()), 3)
@@ -1911,7 +1949,7 @@ Report write_report(const Options& o, const Context& cx, const Results& r, const
   md << "\nOverall: " << (all_pass ? "all acceptance checks pass." : "NOT all acceptance checks pass (see the FAIL lines).") << "\n\n";
   N.count("acceptance.all_pass", all_pass ? 1 : 0);
 
-  write_robustness(o, r, N, md);
+  write_robustness(o, cx.skeleton, r, N, md);
 
   // --- timing
   md << "## Timing (not deterministic)\n\n";

@@ -191,3 +191,42 @@ TEST_CASE("conversion_frames: a converted file's T-pose and blend, nothing of pe
   Motion empty;
   CHECK(conversion_frames(empty) == 0);
 }
+
+TEST_CASE("conversion_frames: a joint the conversion held at rest past the blend, and its ease", "[motion]") {
+  // 120 fps, a T-pose in frame 0; the knees move from frame 1 on, the left shoulder stays
+  // exactly at rest until frame 40 and then eases by 80 degrees over 12 frames (0.1 s; a
+  // conversion's blend, 03_02's arms in ../shared), then moves slowly as the knees do.
+  const Skeleton skel = layouts::kinect_v2();
+  const int knee = skel.index_of("KneeLeft"), shoulder = skel.index_of("ShoulderLeft");
+  const auto make = [&](int hold_frames, bool rest_frame0) {
+    Motion m;
+    m.skeleton = skel;
+    m.frame_time_s = 1.0 / 120.0;
+    m.frames.assign(360, Pose(skel.joint_count()));
+    const float deg = math::kPi / 180.f;
+    for (int f = 0; f < 360; ++f) {
+      Pose& p = m.frames[static_cast<std::size_t>(f)];
+      p.local_rotations[static_cast<std::size_t>(knee)] = math::from_axis_angle(glm::vec3(1, 0, 0), (rest_frame0 ? 0.5f : 30.f) * deg + 0.5f * deg * static_cast<float>(f));
+      float a = 0.f;
+      if (f >= hold_frames + 12) a = 80.f + 0.3f * static_cast<float>(f - hold_frames - 12);
+      else if (f > hold_frames) a = 40.f * (1.f - std::cos(math::kPi * static_cast<float>(f - hold_frames) / 12.f));
+      p.local_rotations[static_cast<std::size_t>(shoulder)] = math::from_axis_angle(glm::vec3(0, 0, 1), a * deg);
+    }
+    if (rest_frame0) m.frames[0].local_rotations[static_cast<std::size_t>(knee)] = math::identity();
+    return m;
+  };
+  const Motion late = make(40, true);
+  const int k = conversion_frames(late);
+  // past the ease's fastest step (frame 46) and at most one frame past its steps above half of it
+  CHECK(k > 46);
+  CHECK(k <= 51);
+  const float step_in = math::geodesic_angle(late.frames[static_cast<std::size_t>(k - 1)].local_rotations[static_cast<std::size_t>(shoulder)],
+                                             late.frames[static_cast<std::size_t>(k)].local_rotations[static_cast<std::size_t>(shoulder)]);
+  const float peak = math::geodesic_angle(late.frames[45].local_rotations[static_cast<std::size_t>(shoulder)],
+                                          late.frames[46].local_rotations[static_cast<std::size_t>(shoulder)]);
+  CHECK(step_in <= 0.5f * peak);
+  // held for longer than 1 s: the clip's own content (an untracked joint), not the conversion's
+  CHECK(conversion_frames(make(150, true)) == 1);
+  // no T-pose in frame 0 (studio data that holds a joint exactly, as the Bandai clips' toes): nothing
+  CHECK(conversion_frames(make(40, false)) == 0);
+}

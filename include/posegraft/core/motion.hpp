@@ -73,7 +73,11 @@ inline Pose sample_motion(const Motion& motion, double t_s) {
 /// step of more than 5 degrees that is more than half the largest step so far (an ease
 /// from the rest pose into the motion). The CMU conversion (../shared/data/mocap/cmu)
 /// starts every clip so: frame 0 a T-pose, then a short ease into the motion (what is found
-/// on the shared clips: docs/pipeline.md). 0 when frame 0 is no rest pose.
+/// on the shared clips: docs/pipeline.md). A joint the conversion kept at its rest
+/// rotation exactly (within 1e-4 rad: no captured motion repeats so) from frame 0 for up
+/// to 1 s while others move, and the ease of such joints out of it (its fastest step, and
+/// the frames after it still faster than 5 degrees and half that step), are conversion
+/// frames too (03_02's arms: 0.4 s). 0 when frame 0 is no rest pose.
 /// Keep such frames out of databases, limit learning and a stream's state: they read as a
 /// body that flies from a T-pose into the motion.
 inline int conversion_frames(const Motion& motion) {
@@ -98,7 +102,32 @@ inline int conversion_frames(const Motion& motion) {
     if (step <= kStepRad || step <= 0.5f * peak) break;
     peak = std::max(peak, step);
   }
-  return first_motion;
+  // joints held exactly at their rest rotation of frame 0 past the ease, for at most 1 s
+  constexpr double kHeldMaxS = 1.0;
+  const int held_limit = std::min(frames - 1, static_cast<int>(std::floor(kHeldMaxS / motion.frame_time_s)));
+  int leave = first_motion;  // the first frame in which the last such joint has left its rest rotation
+  std::vector<int> held;
+  for (int j = 1; j < n; ++j) {
+    int f = 1;
+    while (f <= held_limit && math::geodesic_angle(rotation(f, j), rotation(0, j)) <= 1e-4f) ++f;
+    if (f <= first_motion || f > held_limit) continue;  // moved with the others, or held for longer (the clip's own)
+    held.push_back(j);
+    leave = std::max(leave, f);
+  }
+  if (held.empty()) return first_motion;
+  const auto held_step = [&](int f) {
+    float step = 0.f;
+    for (int j : held) step = std::max(step, math::geodesic_angle(rotation(f - 1, j), rotation(f, j)));
+    return step;
+  };
+  const int ease_end = std::min(frames, leave + static_cast<int>(std::ceil(0.1 / motion.frame_time_s)) + 1);
+  int fastest = leave;
+  for (int f = leave + 1; f < ease_end; ++f)
+    if (held_step(f) > held_step(fastest)) fastest = f;
+  const float top = held_step(fastest);
+  int end = fastest + 1;
+  while (end < frames && held_step(end) > std::max(kStepRad, 0.5f * top)) ++end;
+  return std::min(end, frames);
 }
 
 /// `motion` without its leading conversion_frames (setup; a motion that is nothing else
