@@ -354,6 +354,62 @@ TEST_CASE("Interference: a forearm pushed through the torso, and its mirror imag
   }
 }
 
+TEST_CASE("Interference after a fault: a clean pose in the hysteresis band is not held low", "[confidence][interference]") {
+  // A contact that began while another cue held the arm low (here the sensor: the arm
+  // inferred) holds, once that cue lets go, only while deeper than the entry depth; one that
+  // began while the arm was confident keeps its hysteresis (down to the exit depth).
+  const ConfidenceConfig cfg;
+  for (const Skeleton& s : all_skeletons()) {
+    INFO(s.name());
+    const std::vector<eval::Limb> limbs = eval::find_limbs(s);
+    const eval::Limb* arm = limb_of(limbs, false, true);
+    REQUIRE(arm != nullptr);
+    const int sh = arm->chain[0], el = arm->chain[1];
+    const Pose rest(s.joint_count()), deep = forearm_through_torso(s, *arm);
+    const auto blend = [&](float f) {
+      Pose p = rest;
+      for (int j = 0; j < s.joint_count(); ++j)
+        p.local_rotations[static_cast<std::size_t>(j)] = math::slerp(rest.local_rotations[static_cast<std::size_t>(j)], deep.local_rotations[static_cast<std::size_t>(j)], f);
+      return p;
+    };
+    // the arm's pose part-way into the trunk whose blamed depth lies in the band [exit, enter]
+    const float band_depth = 0.5f * (cfg.interference_enter_m + cfg.interference_exit_m);
+    float f_band = -1.f;
+    for (float f = 0.f; f <= 1.f && f_band < 0.f; f += 0.005f) {
+      JointConfidence<> probe(s, LimitTable(s), cfg);
+      Frame fr(s.joint_count());
+      fr.pose = blend(f);
+      ConfidenceLabels l;
+      probe.evaluate(fr, l);
+      if (l.interference[static_cast<std::size_t>(el)] >= band_depth) f_band = f;
+    }
+    REQUIRE(f_band > 0.f);
+    const Pose band = blend(f_band);
+    for (const bool inferred : {true, false}) {
+      INFO((inferred ? "contact begun while inferred" : "contact begun while confident"));
+      std::vector<Frame> frames(50, Frame(s.joint_count()));
+      for (std::size_t t = 0; t < frames.size(); ++t) {
+        frames[t].time_s = static_cast<double>(t) / 30.0;
+        frames[t].pose = t < 10 ? rest : t < 20 ? deep : band;
+        if (inferred && t >= 10 && t < 20)
+          for (int j : {sh, el}) frames[t].state[static_cast<std::size_t>(j)] = JointState::inferred;
+      }
+      ConfidenceConfig c = cfg;
+      c.continuity_enabled = false;  // the steps into and out of the trunk are themselves fast
+      JointConfidence<> jc(s, LimitTable(s), c);
+      const std::vector<ConfidenceLabels> out = run(jc, frames);
+      CHECK(out[15].label[static_cast<std::size_t>(el)] == Label::low);
+      CHECK(out[30].interference[static_cast<std::size_t>(el)] < cfg.interference_enter_m);
+      CHECK(out[30].interference[static_cast<std::size_t>(el)] > cfg.interference_exit_m);
+      const auto release_frames = static_cast<std::size_t>(std::lround(cfg.release_s * 30.f));
+      for (std::size_t t = 21 + release_frames; t < frames.size(); ++t) {
+        INFO("frame " << t);
+        for (int j : {sh, el}) CHECK(out[t].label[static_cast<std::size_t>(j)] == (inferred ? Label::confident : Label::low));
+      }
+    }
+  }
+}
+
 TEST_CASE("Hierarchy and the sensor: missing stays missing, its children are low, no jump on return", "[confidence][sensor][hierarchy]") {
   for (const Skeleton& s : all_skeletons()) {
     JointConfidence<> jc(s, LimitTable::defaults_for(s));

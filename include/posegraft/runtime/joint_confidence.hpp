@@ -302,7 +302,8 @@ struct ConfidenceConfig {
   // --- interference -------------------------------------------------------------
   /// Penetration depth (m) above which interference fires, and below which it may release.
   /// 6 cm: the 99.9th percentile of every tested pair on clean CMU motion is at most 5.0 cm
-  /// (capsules at core_fraction 0.75), plus a margin.
+  /// (capsules at core_fraction 0.75), plus a margin. A contact that began while another cue
+  /// held the joint low releases below the entry depth once the joint is otherwise confident.
   float interference_enter_m = 0.06f;
   float interference_exit_m = 0.04f;
   /// Legs crossed (CapsuleBody::legs_crossed_rad) beyond this (radians) interfere: both
@@ -579,6 +580,7 @@ class JointConfidence {
   std::array<float, kMaxJoints> range_calm_s_{};
   std::array<bool, kMaxJoints> interference_active_{};
   std::array<float, kMaxJoints> interference_calm_s_{};
+  std::array<bool, kMaxJoints> interference_under_fault_{};  ///< the active contact began while another cue held the joint low
   // scratch
   GlobalPose global_;       ///< this frame's forward kinematics (roll steps, interference)
   GlobalPose global_prev_;  ///< the previous frame's
@@ -732,6 +734,7 @@ void JointConfidence<Limits>::reset() noexcept {
   range_calm_s_.fill(0.f);
   interference_active_.fill(false);
   interference_calm_s_.fill(0.f);
+  interference_under_fault_.fill(false);
 }
 
 template <class Limits>
@@ -1079,6 +1082,7 @@ void JointConfidence<Limits>::forget(std::size_t ju) noexcept {
   calm_s_[ju] = 0.f;
   range_active_[ju] = false;
   interference_active_[ju] = false;
+  interference_under_fault_[ju] = false;
 }
 
 template <class Limits>
@@ -1321,7 +1325,16 @@ void JointConfidence<Limits>::interference_cue(double frame_dt, ConfidenceLabels
     if (out.label[ju] == Label::missing || !evaluated_[ju]) continue;
     const float depth = blamed_[ju];
     out.interference[ju] = depth;
-    hysteresis(depth, c.interference_enter_m, c.interference_exit_m, frame_dt, interference_active_[ju], interference_calm_s_[ju]);
+    // A contact that began while another cue held the joint low is that fault's as much as the
+    // body's: once the joint is confident otherwise, it holds only while deeper than the entry
+    // depth (a clean pose in the hysteresis band after a fault is not kept low for as long as
+    // it stays there).
+    const bool was_active = interference_active_[ju];
+    const bool otherwise_confident = out.label[ju] == Label::confident;
+    const float exit = interference_under_fault_[ju] && otherwise_confident ? c.interference_enter_m : c.interference_exit_m;
+    hysteresis(depth, c.interference_enter_m, exit, frame_dt, interference_active_[ju], interference_calm_s_[ju]);
+    if (interference_active_[ju] && !was_active) interference_under_fault_[ju] = !otherwise_confident;
+    if (!interference_active_[ju]) interference_under_fault_[ju] = false;
     if (interference_active_[ju] && out.label[ju] == Label::confident) {
       out.label[ju] = Label::low;
       out.decided_by[ju] = Cue::interference;
