@@ -75,7 +75,7 @@ inline Pose sample_motion(const Motion& motion, double t_s) {
 /// starts every clip so: frame 0 a T-pose, then a short ease into the motion (what is found
 /// on the shared clips: docs/pipeline.md). A joint the conversion kept at its rest
 /// rotation exactly (within 1e-4 rad: no captured motion repeats so) from frame 0 for up
-/// to 1 s while others move, and the ease of such joints out of it (its fastest step, and
+/// to 1 s, and the ease of such joints out of it (its fastest step, and
 /// the frames after it still faster than 5 degrees and half that step), are conversion
 /// frames too (03_02's arms: 0.4 s). 0 when frame 0 is no rest pose.
 /// Keep such frames out of databases, limit learning and a stream's state: they read as a
