@@ -502,7 +502,9 @@ class JointConfidence {
   void excess_path(std::size_t ju, float speed, double span, const RingEntry& b, const RingEntry& entry, float& cont) noexcept;
   /// The flip latch: released by the step back (or its time limit), set by a large step.
   void flip_latch(int j, const glm::quat& q, const glm::quat& d, float step, double now, int base) noexcept;
-  void record_flip(int j, const glm::quat& q, const glm::quat& from, const glm::quat& d, float step, double now) noexcept;
+  void record_flip(int j, const glm::quat& q, const glm::quat& d, float step, double now) noexcept;
+  /// The ring frame `base` (-1: none) belongs to joint ju's current chain (no restart since).
+  bool in_chain(std::size_t ju, int base) const noexcept { return base >= 0 && ring_.seq[static_cast<std::size_t>(base)] >= chain_seq_[ju]; }
   /// The child's step that undoes its parent's roll flip in the same frame.
   void follows_parent_flip(int j, const glm::quat& q, float step, double now) noexcept;
   /// The frozen run's bookkeeping (still_s_, ever_moved_, any_moving).
@@ -790,14 +792,14 @@ bool JointConfidence<Limits>::resumption(std::size_t ju, const glm::quat& q, con
     // baseline too: a tracker turning the roll back over a few frames at a high rate (at 30 fps
     // the baseline is the single step)
     const auto undoes = [&](const glm::quat& u) { return math::angle(u) >= 0.5f * flip_rad_[ju] && math::angle(u * flip_step_[ju]) < 0.5f * flip_rad_[ju]; };
-    const bool in_chain = latch_step_rad_[ju] > 0.f && roll_flip_[ju] && base >= 0 && ring_.seq[static_cast<std::size_t>(base)] >= chain_seq_[ju] &&
-                          ring_.time_s[static_cast<std::size_t>(base)] >= flip_at_s_[ju];  // a baseline after the flip
+    const bool after_flip = latch_step_rad_[ju] > 0.f && roll_flip_[ju] && in_chain(ju, base) &&
+                            ring_.time_s[static_cast<std::size_t>(base)] >= flip_at_s_[ju];  // a baseline after the flip
     const auto rolls_back = [&](const glm::quat& u) {  // an undo about the flip's own axis, as the flip was
       const glm::vec3 axis = detail_confidence::rotation_vector(flip_step_[ju]);
       const float len = glm::length(axis);
       return undoes(u) && len > 0.f && math::angle(math::swing_twist(u, axis / len).swing) < 0.25f * math::angle(u);
     };
-    if (undoes(d) || (in_chain && rolls_back(glm::conjugate(ring_.at(base, static_cast<int>(ju)).rotation) * q))) {
+    if (undoes(d) || (after_flip && rolls_back(glm::conjugate(ring_.at(base, static_cast<int>(ju)).rotation) * q))) {
       resumed = true;
       flip_rad_[ju] = 0.f;
     }
@@ -811,7 +813,7 @@ float JointConfidence<Limits>::over_baseline(int j, const glm::quat& q, double n
   // it belongs to this joint's chain).
   const ConfidenceConfig& c = config_;
   const auto ju = static_cast<std::size_t>(j);
-  const RingEntry* b = base >= 0 && ring_.seq[static_cast<std::size_t>(base)] >= chain_seq_[ju] ? &ring_.at(base, j) : nullptr;
+  const RingEntry* b = in_chain(ju, base) ? &ring_.at(base, j) : nullptr;
   const double span = b ? now - ring_.time_s[static_cast<std::size_t>(base)] : 0.0;
   if (!(b && span >= c.min_dt_s && span <= c.max_dt_s)) return 0.f;
   const glm::vec3 w = detail_confidence::rotation_vector(glm::conjugate(b->rotation) * q) / static_cast<float>(span);
@@ -886,9 +888,9 @@ void JointConfidence<Limits>::flip_latch(int j, const glm::quat& q, const glm::q
     // only out of a trusted rotation: a large step out of a flagged one (garbage, a
     // fault) is as likely the tracker coming back; the speed test still flags it
     if (step >= config_.jump_latch_rad && was_confident_[ju]) {
-      record_flip(j, q, prev_rotation_[ju], d, step, now);
-    } else if (config_.resume_after_faults && latch_step_rad_[ju] <= 0.f && base >= 0 && ring_.seq[static_cast<std::size_t>(base)] >= chain_seq_[ju] &&
-               ring_.at(base, j).trusted && !roll_step_[ju] && roll_step_at_s_[ju] < ring_.time_s[static_cast<std::size_t>(base)]) {
+      record_flip(j, q, d, step, now);
+    } else if (config_.resume_after_faults && latch_step_rad_[ju] <= 0.f && in_chain(ju, base) && ring_.at(base, j).trusted &&
+               !roll_step_[ju] && roll_step_at_s_[ju] < ring_.time_s[static_cast<std::size_t>(base)]) {
       // such a turn within the baseline (a flip ramped in over a few frames above 30 fps) out
       // of a trusted rotation is left to the speed test, which holds it, but remembered as a
       // flip is, so that its undo is a resumption, not a new flip of a trusted wrong roll (a
@@ -907,12 +909,11 @@ void JointConfidence<Limits>::flip_latch(int j, const glm::quat& q, const glm::q
 }
 
 template <class Limits>
-void JointConfidence<Limits>::record_flip(int j, const glm::quat& q, const glm::quat& from, const glm::quat& d, float step,
-                                          double now) noexcept {
+void JointConfidence<Limits>::record_flip(int j, const glm::quat& q, const glm::quat& d, float step, double now) noexcept {
   const ConfidenceConfig& c = config_;
   const auto ju = static_cast<std::size_t>(j);
   latch_step_rad_[ju] = step;
-  latch_from_[ju] = from;
+  latch_from_[ju] = prev_rotation_[ju];
   flip_step_[ju] = d;
   flip_rad_[ju] = step;
   // A ROLL FLIP (the step turns the bone about itself, where it points stays: its swing
