@@ -122,9 +122,14 @@ inline int conversion_frames(const Motion& motion) {
   };
   const int ease_end = std::min(frames, leave + static_cast<int>(std::ceil(0.1 / motion.frame_time_s)) + 1);
   int fastest = leave;
-  for (int f = leave + 1; f < ease_end; ++f)
-    if (held_step(f) > held_step(fastest)) fastest = f;
-  const float top = held_step(fastest);
+  float top = held_step(leave);
+  for (int f = leave + 1; f < ease_end; ++f) {
+    const float step = held_step(f);
+    if (step > top) {
+      fastest = f;
+      top = step;
+    }
+  }
   int end = fastest + 1;
   while (end < frames && held_step(end) > std::max(kStepRad, 0.5f * top)) ++end;
   return std::min(end, frames);
