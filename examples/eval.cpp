@@ -800,13 +800,18 @@ struct SubjectInfo {
 /// Do-no-harm figures of posegraft (kOurs): what it does to motion that was fine.
 struct Robustness {
   std::vector<double> clean_mm;                 // per clean frame: output error (raw input = truth there)
-  double worst_clean_mm = 0, worst_clean_s = 0; // the worst clean frame, and where
-  std::string worst_clean_clip;
   struct CleanWorst {  // one clip's worst clean frame
     double mm, time_s;
     std::string clip;
   };
   std::vector<CleanWorst> clean_worst;  // per clip with clean frames, in the order evaluated
+  /// The worst clean frame of all (the first clip's on a tie), nullptr when none changed.
+  const CleanWorst* worst_clean() const {
+    const CleanWorst* w = nullptr;
+    for (const CleanWorst& x : clean_worst)
+      if (x.mm > (w ? w->mm : 0.0)) w = &x;
+    return w;
+  }
   long long far_frames = 0, far_flagged = 0;    // frames farther than --far-s from every fault; with a flagged joint
   std::array<long long, kCues> far_by_cue{};    // far frames with a joint flagged by each Cue (index = Cue)
   std::array<long long, kMaxJoints> far_by_joint{};           // far frames on which each joint is flagged
@@ -1083,11 +1088,6 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
               std::vector<Robustness::CleanWorst>& cw = r.robust.clean_worst;
               if (cw.empty() || cw.back().clip != clip->name) cw.push_back({1000.0 * err, frame.time_s, clip->name});
               else if (1000.0 * err > cw.back().mm) cw.back() = {1000.0 * err, frame.time_s, clip->name};
-              if (1000.0 * err > r.robust.worst_clean_mm) {
-                r.robust.worst_clean_mm = 1000.0 * err;
-                r.robust.worst_clean_s = frame.time_s;
-                r.robust.worst_clean_clip = clip->name;
-              }
             }
           }
           if (m == kOurs && clip->name == o.trace_clip) {
@@ -1471,8 +1471,9 @@ void write_robustness(const Options& o, const Skeleton& skel, const Results& r, 
   md << "| figure | value |\n|---|---:|\n";
   md << "| clean frames changed, mean mm | " << N("robust.clean_mean_mm", rb.clean_mm.empty() ? NAN : std::accumulate(rb.clean_mm.begin(), rb.clean_mm.end(), 0.0) / static_cast<double>(rb.clean_mm.size()), 2) << " |\n";
   md << "| clean frames changed, 99th percentile mm | " << N("robust.clean_p99_mm", percentile(rb.clean_mm, 0.99), 1) << " |\n";
-  md << "| clean frames changed, max mm | " << N("robust.clean_max_mm", rb.clean_mm.empty() ? NAN : rb.worst_clean_mm, 1) << " ("
-     << (rb.worst_clean_clip.empty() ? "-" : rb.worst_clean_clip + " at " + Numbers::fmt(rb.worst_clean_s, 2) + " s") << ") |\n";
+  const Robustness::CleanWorst* worst = rb.worst_clean();
+  md << "| clean frames changed, max mm | " << N("robust.clean_max_mm", rb.clean_mm.empty() ? NAN : worst ? worst->mm : 0.0, 1) << " ("
+     << (worst ? worst->clip + " at " + Numbers::fmt(worst->time_s, 2) + " s" : "-") << ") |\n";
   {
     std::vector<Robustness::CleanWorst> cw = rb.clean_worst;
     std::sort(cw.begin(), cw.end(), [](const auto& a, const auto& b) { return a.mm != b.mm ? a.mm > b.mm : a.clip < b.clip; });
@@ -2010,6 +2011,7 @@ int run(const Options& o) {
     const Robustness& rb = results->robust;
     const DetectionStats& d = results->detection[kOurs];
     const MethodStats& ours = results->methods[kOurs];
+    const Robustness::CleanWorst* worst = rb.worst_clean();
     std::fprintf(stderr,
                  "[posegraft-eval] %.0f Hz: faulty %.2f mm (raw %.2f); clean mean %.2f p99 %.1f max %.1f mm; far flagged %.2f %%; "
                  "release median %.3f p95 %.3f max %.3f s (%lld censored); clips worse %d/%d; precision %.1f recall %.1f %%; "
@@ -2019,7 +2021,7 @@ int run(const Options& o) {
                  percentile(rb.clean_mm, 0.99), rb.clean_mm.empty() ? 0.0 : *std::max_element(rb.clean_mm.begin(), rb.clean_mm.end()),
                  share(rb.far_flagged, rb.far_frames), percentile(rb.release_s, 0.5), percentile(rb.release_s, 0.95),
                  rb.release_s.empty() ? 0.0 : *std::max_element(rb.release_s.begin(), rb.release_s.end()), rb.release_censored, rb.clips_worse,
-                 rb.clips_with_faults, share(d.tp, d.tp + d.fp), share(d.tp, d.tp + d.fn), rb.worst_clean_clip.c_str(), rb.worst_clean_s);
+                 rb.clips_with_faults, share(d.tp, d.tp + d.fp), share(d.tp, d.tp + d.fn), worst ? worst->clip.c_str() : "", worst ? worst->time_s : 0.0);
   }
   if (!o.quiet) std::fprintf(stderr, "[posegraft-eval] wrote %s (%.1f s)\n", (out_dir / "report.md").string().c_str(), seconds_since(start));
   return 0;
