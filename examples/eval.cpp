@@ -63,7 +63,7 @@ const char* const kUsage =
     "         [--gap S] [--lead-in S] [--jitter-deg D] [--hyperextension-deg MIN,MAX] [--twist-flip-deg MIN,MAX]\n"
     "         [--twist-flip-global] [--corrupt-threshold-deg D] [--drop-frames P] [--onset S] [--rom-threshold-deg D] [--penetration-threshold-m M]\n"
     "         [--holt SMOOTHING,CORRECTION,PREDICTION,JITTER_M,MAX_DEVIATION_M] [--one-euro MINCUTOFF,BETA,DCUTOFF]\n"
-    "         [--search-work-limit N] [--rate HZ] [--oracle-labels] [--trace CLIP] [--quiet] [--help] [--version]\n"
+    "         [--search-work-limit N] [--rate HZ] [--oracle-labels] [--trace CLIP|all] [--quiet] [--help] [--version]\n"
     "fault types: dropout inferred_wrong fold_into_body hyperextension left_right_swap jitter_burst twist_flip frozen\n";
 
 struct UsageError {
@@ -79,7 +79,7 @@ struct Options {
   bool kinect_part = true;
   bool quiet = false;
   std::vector<std::string> subjects;
-  std::string trace_clip;  // per-frame trace of posegraft on this clip (DIR/trace_CLIP.tsv)
+  std::string trace_clip;  // per-frame trace of posegraft on this clip, or "all" of them (DIR/trace_CLIP.tsv)
   long long search_work_limit = PipelineConfig{}.search_work_limit;  // of every posegraft variant (0 = exact)
   double rate_hz = 30.0;        // input and database resampled to this rate
   bool oracle_labels = false;   // every corrupted joint marked missing: the replacement judged alone
@@ -1090,8 +1090,8 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
               else if (1000.0 * err > cw.back().mm) cw.back() = {1000.0 * err, frame.time_s, clip->name};
             }
           }
-          if (m == kOurs && clip->name == o.trace_clip) {
-            if (r.trace.empty()) r.trace = "frame\ttime_s\tevent\tcorrupted\traw_mm\tours_mm\tflagged (joint:cue)\treplaced\n";
+          if (m == kOurs && (clip->name == o.trace_clip || o.trace_clip == "all")) {
+            if (r.trace.empty()) r.trace = "frame\ttime_s\tevent\tcorrupted\traw_mm\tours_mm\tflagged (joint:cue)\treplaced\tclip\n";
             std::string flagged, replaced, corrupted;
             for (int j = 0; j < s.joint_count(); ++j) {
               const auto ju = static_cast<std::size_t>(j);
@@ -1104,7 +1104,7 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
             std::snprintf(head, sizeof head, "%zu\t%.3f\t%s\t", t, frame.time_s, ct.event_type[t] >= 0 ? eval::to_string(static_cast<eval::FaultType>(ct.event_type[t])) : "-");
             char errs[64];
             std::snprintf(errs, sizeof errs, "\t%.1f\t%.1f\t", rec.error_mm[kRaw][t], 1000.0 * err);
-            r.trace += head + corrupted + errs + flagged + "\t" + replaced + "\n";
+            r.trace += head + corrupted + errs + flagged + "\t" + replaced + "\t" + clip->name + "\n";
           }
           if (m == kOurs) {
             for (int k = 0; k < kTypes; ++k) {
@@ -2004,7 +2004,7 @@ int run(const Options& o) {
   write_file(out_dir / "report.md", report.markdown);
   write_file(out_dir / "numbers.tsv", report.numbers);
   if (!o.trace_clip.empty()) {
-    if (results->trace.empty()) throw Error(o.trace_clip, 0, "--trace: no such clip among the held-out clips evaluated");
+    if (results->trace.empty()) throw Error(o.trace_clip, 0, "--trace: no such clip among the held-out clips evaluated (or \"all\")");
     write_file(out_dir / ("trace_" + o.trace_clip + ".tsv"), results->trace);
   }
   if (!o.quiet) {
