@@ -710,6 +710,30 @@ TEST_CASE("Frozen: a limb that stops while the body moves; a still scene is not 
   }
 }
 
+TEST_CASE("Frozen: a joint that came to rest before it repeats is still, not stale", "[confidence][continuity]") {
+  // A capture solver can hold a standing knee exactly while the body moves (the Bandai Namco
+  // actors): the joint slows to steps of a few microradians, then repeats. A tracker's stale
+  // value cuts a moving joint instead (the case above).
+  for (const Skeleton& s : all_skeletons()) {
+    INFO(s.name());
+    const int el = limb_of(eval::find_limbs(s), false, true)->hinge;
+    const auto ue = static_cast<std::size_t>(el);
+    const glm::vec3 axis = LimitTable::defaults_for(s).limit(el).axis;
+    std::vector<Frame> rest = to_frames(synthetic_motion(s, 80));
+    // frames 20..29 creep at 2e-6 rad per frame (below the 1e-4 rad per 1/30 s floor), then repeat
+    for (std::size_t t = 20; t < rest.size(); ++t)
+      rest[t].pose.local_rotations[ue] =
+          math::normalize_or_identity(rest[19].pose.local_rotations[ue] * math::from_axis_angle(axis, 2e-6f * static_cast<float>(std::min<std::size_t>(t, 29) - 19)));
+    std::vector<Frame> cut = rest;  // the same repeats after a step of 1e-3 rad: a stale value
+    cut[29].pose.local_rotations[ue] = math::normalize_or_identity(cut[28].pose.local_rotations[ue] * math::from_axis_angle(axis, 1e-3f));
+    for (std::size_t t = 30; t < cut.size(); ++t) cut[t].pose.local_rotations[ue] = cut[29].pose.local_rotations[ue];
+    JointConfidence<> jc(s, LimitTable::defaults_for(s));
+    const std::vector<ConfidenceLabels> a = run(jc, rest), b = run(jc, cut);
+    for (std::size_t t = 30; t < rest.size(); ++t) CHECK(a[t].label[ue] == Label::confident);
+    for (std::size_t t = 40; t < cut.size(); ++t) check_flagged(s, b[t], el, Cue::continuity);
+  }
+}
+
 TEST_CASE("Resumption: the step that ends a long flip or a freeze neither fires nor holds", "[confidence][continuity]") {
   for (const Skeleton& s : all_skeletons()) {
     INFO(s.name());

@@ -14,8 +14,8 @@
 //                        score = max(a_t / accel_max,
 //                                    [a_t >= speed_accel_min] |w_t| / speed_max)  (ratio, >= 1 fires)
 //                    (a high speed counts when it was reached suddenly). Score 1 also for:
-//                    JITTER (two consecutive fast velocity reversals), FROZEN (a joint that
-//                    moved before repeats exactly the same rotation for `frozen_s`
+//                    JITTER (two consecutive fast velocity reversals), FROZEN (a moving
+//                    joint that then repeats exactly the same rotation for `frozen_s`
 //                    while the body moves), a FLIP (a single step of 120 degrees or
 //                    more out of a trusted rotation, held until the step back: a roll
 //                    flip for as long as that takes, any other for at most
@@ -225,11 +225,13 @@ struct ConfidenceConfig {
   /// kick returning) is one reversal, not two. 0 disables.
   int jitter_reversals = 2;
   float jitter_speed_min_rad_s = 8.f;
-  /// A joint that moved before and then repeats exactly the same rotation (geodesic step
+  /// A joint that was moving and then repeats exactly the same rotation (geodesic step
   /// below frozen_epsilon_rad) in frames spanning this long (s; each frame counted with its
   /// time step), while some other joint of the frame moves, is frozen; 0 disables. 0.2 s
   /// (6 frames at 30 fps). Motion capture can hold a joint exactly where its solver filled
-  /// a gap; such holds are flagged too (docs/confidence.md, the defaults table).
+  /// a gap; such holds are flagged too (docs/confidence.md, the defaults table). Repeats
+  /// after a step slower than 0.1 mrad per 1/30 s are a joint that came to rest (a solver
+  /// holding a standing knee exactly), not a stale value, and are not flagged.
   float frozen_s = 0.2f;
   float frozen_epsilon_rad = 1e-6f;
   /// Resumption (on by default): the step that ends a fault the cue has seen -- the step
@@ -431,6 +433,10 @@ class JointConfidence {
  private:
   /// Rounding allowance of summed time steps (s): 3 steps of 1/30 s reach 0.1 s.
   static constexpr float kTimeSlack = 1e-4f;
+  /// The frozen test's floor of motion as a speed (0.1 mrad per 1/30 s, the step that counts
+  /// as moving for any_moving and ever_moved_): repeats that follow a slower step are a joint
+  /// at rest (a capture solver holding a standing knee), not a stale value.
+  static constexpr double kMovingSpeed_rad_s = 1e-4 * 30.0;
   void setup();
   using RingEntry = detail_confidence::MotionRing::Joint;
   /// This frame's time, as the cues see it (frame_time).
@@ -568,6 +574,7 @@ class JointConfidence {
   std::array<bool, kMaxJoints> have_prev_position_{};
   std::array<glm::vec3, kMaxJoints> prev_position_{};
   std::array<bool, kMaxJoints> ever_moved_{};
+  std::array<bool, kMaxJoints> cut_moving_{};  ///< the step before the current run of repeats was motion
   std::array<float, kMaxJoints> still_s_{};  ///< how long (s) the joint has repeated its rotation exactly
   std::array<double, kMaxJoints> continuity_until_s_{};
   std::array<bool, kMaxJoints> range_active_{};
@@ -724,6 +731,7 @@ void JointConfidence<Limits>::reset() noexcept {
   resumed_.fill(false);
   calm_s_.fill(0.f);
   ever_moved_.fill(false);
+  cut_moving_.fill(false);
   still_s_.fill(0.f);
   continuity_until_s_.fill(-1e300);
   range_active_.fill(false);
@@ -957,8 +965,8 @@ void JointConfidence<Limits>::follows_parent_flip(int j, const glm::quat& q, flo
 
 template <class Limits>
 void JointConfidence<Limits>::frozen_run(std::size_t ju, float step, double dt, bool& any_moving) noexcept {
-  // frozen: exact repeats after the joint has been seen moving (judged in frozen_cue, once
-  // the whole frame is known: a frame where nothing moves is a still scene)
+  // frozen: exact repeats right after the joint moved (judged in frozen_cue, once the whole
+  // frame is known: a frame where nothing moves is a still scene)
   if (step < config_.frozen_epsilon_rad) {
     still_s_[ju] += static_cast<float>(dt);
   } else {
@@ -967,6 +975,8 @@ void JointConfidence<Limits>::frozen_run(std::size_t ju, float step, double dt, 
       ever_moved_[ju] = true;
       any_moving = true;
     }
+    // a stale value cuts a moving joint; one that came to rest before it repeats is still
+    cut_moving_[ju] = static_cast<double>(step) > kMovingSpeed_rad_s * dt;
   }
 }
 
@@ -1224,7 +1234,7 @@ template <class Limits>
 void JointConfidence<Limits>::frozen_cue(std::size_t ju, double frame_dt, bool any_moving, float& cont) noexcept {
   // the repeats span their steps plus this frame's own
   const ConfidenceConfig& c = config_;
-  frozen_active_[ju] = c.frozen_s > 0.f && any_moving && ever_moved_[ju] && still_s_[ju] > 0.f &&
+  frozen_active_[ju] = c.frozen_s > 0.f && any_moving && ever_moved_[ju] && cut_moving_[ju] && still_s_[ju] > 0.f &&
                        still_s_[ju] + static_cast<float>(frame_dt) >= c.frozen_s - kTimeSlack;
   if (frozen_active_[ju]) {
     cont = std::max(cont, 1.f);
