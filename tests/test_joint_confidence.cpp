@@ -731,6 +731,19 @@ TEST_CASE("Frozen: a joint that came to rest before it repeats is still, not sta
     const std::vector<ConfidenceLabels> a = run(jc, rest), b = run(jc, cut);
     for (std::size_t t = 30; t < rest.size(); ++t) CHECK(a[t].label[ue] == Label::confident);
     for (std::size_t t = 40; t < cut.size(); ++t) check_flagged(s, b[t], el, Cue::continuity);
+    // A joint the capture holds exactly throughout, with a flip from frame 30 to 40: the flip
+    // and its undo are a fault's edges, not motion, so the repeats after the undo are not a
+    // stale value either.
+    std::vector<Frame> held = to_frames(synthetic_motion(s, 90));
+    for (std::size_t t = 0; t < held.size(); ++t) {
+      held[t].pose.local_rotations[ue] = held[0].pose.local_rotations[ue];
+      if (t >= 30 && t < 40)
+        held[t].pose.local_rotations[ue] = math::normalize_or_identity(held[0].pose.local_rotations[ue] * math::from_axis_angle(axis, 150.f * kDeg));
+    }
+    const std::vector<ConfidenceLabels> c = run(jc, held);
+    check_flagged(s, c[30], el, Cue::continuity);  // the flip
+    // (the range-of-motion cue, which the flip about the hinge axis also fired, releases within 0.1 s)
+    for (std::size_t t = 45; t < held.size(); ++t) CHECK(c[t].label[ue] == Label::confident);
   }
 }
 

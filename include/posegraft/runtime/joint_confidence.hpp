@@ -514,7 +514,7 @@ class JointConfidence {
   /// The child's step that undoes its parent's roll flip in the same frame.
   void follows_parent_flip(int j, const glm::quat& q, float step, double now) noexcept;
   /// The frozen run's bookkeeping (still_s_, ever_moved_, any_moving).
-  void frozen_run(std::size_t ju, float step, double dt, bool& any_moving) noexcept;
+  void frozen_run(std::size_t ju, float step, double dt, double now, bool& any_moving) noexcept;
   /// ConfidenceConfig::continuity_scale of joint j (1 where it is not positive).
   float continuity_scale(std::size_t j) const noexcept { return config_.continuity_scale[j] > 0.f ? config_.continuity_scale[j] : 1.f; }
   /// One frame of a cue's hysteresis: active above `enter`, released once the score stayed
@@ -775,7 +775,7 @@ float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now,
     flip_latch(j, q, d, step, now, base);
     if (latch_step_rad_[ju] > 0.f) cont = std::max(cont, 1.f);
   }
-  frozen_run(ju, step, dt, any_moving);
+  frozen_run(ju, step, dt, now, any_moving);
   return cont;
 }
 
@@ -964,7 +964,7 @@ void JointConfidence<Limits>::follows_parent_flip(int j, const glm::quat& q, flo
 }
 
 template <class Limits>
-void JointConfidence<Limits>::frozen_run(std::size_t ju, float step, double dt, bool& any_moving) noexcept {
+void JointConfidence<Limits>::frozen_run(std::size_t ju, float step, double dt, double now, bool& any_moving) noexcept {
   // frozen: exact repeats right after the joint moved (judged in frozen_cue, once the whole
   // frame is known: a frame where nothing moves is a still scene)
   if (step < config_.frozen_epsilon_rad) {
@@ -975,8 +975,13 @@ void JointConfidence<Limits>::frozen_run(std::size_t ju, float step, double dt, 
       ever_moved_[ju] = true;
       any_moving = true;
     }
-    // a stale value cuts a moving joint; one that came to rest before it repeats is still
-    cut_moving_[ju] = static_cast<double>(step) > kMovingSpeed_rad_s * dt;
+    // a stale value cuts a moving joint; one that came to rest before it repeats is still, and
+    // so is one whose last step was a fault's edge, not motion: a flip latched at this step,
+    // its undo, the sensor's guess ending (the catch-up out of a frozen run is the motion the
+    // stale value missed)
+    const bool flip_step = latch_step_rad_[ju] > 0.f && flip_at_s_[ju] == now;
+    const bool fault_edge = flip_step || (resumed_[ju] && !frozen_active_[ju]);
+    cut_moving_[ju] = static_cast<double>(step) > kMovingSpeed_rad_s * dt && !fault_edge;
   }
 }
 
@@ -1122,6 +1127,7 @@ float JointConfidence<Limits>::continuity_cue(int j, const glm::quat& q, const F
     if (abrupt && !roll_step_[ju]) roll_step_[ju] = roll_step();
     if (roll_step_[ju]) {
       roll_step_at_s_[ju] = t.now;
+      cut_moving_[ju] = false;  // a roll step is a fault's edge, not motion (frozen_run)
       const glm::quat& roll = d;
       roll_offset_[ju] = math::normalize_or_identity(roll_offset_[ju] * roll);
       // below the flip latch, the roll so far remembered as a flip is: its undo (in one step)
