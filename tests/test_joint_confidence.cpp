@@ -1260,6 +1260,19 @@ TEST_CASE("Re-acquisition: an inferred guess that ends, and a jump that settles,
     const std::size_t released = at(1.8) + at(2.0 * cfg.continuity_baseline_s + static_cast<double>(cfg.release_s)) + 1;
     CHECK(released < at(1.8) + at(static_cast<double>(cfg.continuity_hold_s) + cfg.continuity_baseline_s));
     for (std::size_t t = released; t < frames.size(); ++t) CHECK(b[t].label[ue] == Label::confident);
+    // bent 70 degrees backwards instead (tracked): the range-of-motion cue holds it, so the
+    // step back comes out of a fault the body cues saw, and the motion after it is judged from
+    // the new value on: trusted again release_s after the step, one baseline sooner
+    std::vector<Frame> bent = to_frames(synthetic_motion(s, static_cast<int>(3 * fps), fps));
+    for (std::size_t t = at(1.0); t < at(1.8); ++t)
+      bent[t].pose.local_rotations[ue] =
+          math::from_axis_angle(limits.limit(el).reference, (-70.f + 5.f * std::sin(static_cast<float>(t) / static_cast<float>(fps))) * kDeg);
+    JointConfidence<> body(s, limits, cfg);
+    const std::vector<ConfidenceLabels> c = run(body, bent);
+    check_flagged(s, c[at(1.5)], el, Cue::range_of_motion);
+    CHECK(c[at(1.8)].label[ue] == Label::low);
+    const std::size_t back = at(1.8) + at(cfg.continuity_baseline_s + static_cast<double>(cfg.release_s)) + 1;
+    for (std::size_t t = back; t < bent.size(); ++t) CHECK(c[t].label[ue] == Label::confident);
   }
 }
 

@@ -24,7 +24,9 @@
 //                    continuity cue holds the joint low for `continuity_hold_s`. The step
 //                    that ENDS a fault already seen (out of a frozen run, undoing a recorded
 //                    flip in one step or within the baseline) is a resumption: it neither
-//                    fires nor holds (resume_after_faults).
+//                    fires nor holds (resume_after_faults). A jump out of a fault the
+//                    range-of-motion or interference cue held fires, but the motion after
+//                    it is judged from the new value on (re-acquisition starts at once).
 //                    A ROLL STEP -- a step that moves no joint centre below the joint, because
 //                    its children turn back by as much (a tracker's twist flip that keeps
 //                    the centres) below the flip latch fires no speed or acceleration test; the
@@ -774,6 +776,17 @@ float JointConfidence<Limits>::continuity(int j, const glm::quat& q, double now,
     cont = over_baseline(j, q, now, base, entry);
     flip_latch(j, q, d, step, now, base);
     if (latch_step_rad_[ju] > 0.f) cont = std::max(cont, 1.f);
+    // A jump out of a fault the body saw (the range-of-motion or interference cue held the
+    // joint in the previous frame) is as likely the tracker coming back: it fires and holds as
+    // any jump, but the motion after it is judged from the new value on (the chain restarts),
+    // so re-acquisition's calm starts at the next frame, not after the baselines spanning the
+    // jump (eight frames at 120 fps). Not for a shaking joint or a latched flip.
+    if (cont >= 1.f && sudden_[ju] && !oscillating_[ju] && latch_step_rad_[ju] <= 0.f && !was_confident_[ju] &&
+        (range_active_[ju] || interference_active_[ju])) {
+      chain_seq_[ju] = ring_.next_seq;
+      entry.has_velocity = false;
+      entry.reversals = 0;
+    }
   }
   frozen_run(ju, step, dt, now, any_moving);
   return cont;
