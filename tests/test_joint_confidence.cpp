@@ -731,6 +731,13 @@ TEST_CASE("Frozen: a joint that came to rest before it repeats is still, not sta
     const std::vector<ConfidenceLabels> a = run(jc, rest), b = run(jc, cut);
     for (std::size_t t = 30; t < rest.size(); ++t) CHECK(a[t].label[ue] == Label::confident);
     for (std::size_t t = 40; t < cut.size(); ++t) check_flagged(s, b[t], el, Cue::continuity);
+    // the same stale value reported missing for two frames: coming back is a fault's edge, not
+    // motion, so the repeats after it are judged afresh (not frozen until the joint moves again)
+    std::vector<Frame> gap = cut;
+    for (std::size_t t = 50; t < 52; ++t) gap[t].state[ue] = JointState::missing;
+    const std::vector<ConfidenceLabels> g = run(jc, gap);
+    // (from frame 56: the hold the freeze started at frame 49, continuity_hold_s, runs out first)
+    for (std::size_t t = 56; t < gap.size(); ++t) CHECK(g[t].label[ue] == Label::confident);
     // A joint the capture holds exactly throughout, with a flip from frame 30 to 40: the flip
     // and its undo are a fault's edges, not motion, so the repeats after the undo are not a
     // stale value either.

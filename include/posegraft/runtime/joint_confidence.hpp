@@ -1107,6 +1107,7 @@ void JointConfidence<Limits>::forget(std::size_t ju) noexcept {
   continuity_run_s_[ju] = 0.f;
   shaken_run_s_[ju] = 0.f;
   still_s_[ju] = 0.f;
+  cut_moving_[ju] = false;  // coming back from missing is a fault's edge, not motion (frozen_run)
   sensor_low_[ju] = false;
   calm_s_[ju] = 0.f;
   range_active_[ju] = false;
