@@ -435,10 +435,12 @@ class JointConfidence {
  private:
   /// Rounding allowance of summed time steps (s): 3 steps of 1/30 s reach 0.1 s.
   static constexpr float kTimeSlack = 1e-4f;
-  /// The frozen test's floor of motion as a speed (0.1 mrad per 1/30 s, the step that counts
-  /// as moving for any_moving and ever_moved_): repeats that follow a slower step are a joint
-  /// at rest (a capture solver holding a standing knee), not a stale value.
-  static constexpr double kMovingSpeed_rad_s = 1e-4 * 30.0;
+  /// The frozen test's floor of motion: a step larger than this moves the joint (any_moving,
+  /// ever_moved_).
+  static constexpr float kMovingStep_rad = 1e-4f;
+  /// The same floor per 1/30 s as a speed, so every rate has it: repeats that follow a slower
+  /// step are a joint at rest (a capture solver holding a standing knee), not a stale value.
+  static constexpr double kMovingSpeed_rad_s = static_cast<double>(kMovingStep_rad) * 30.0;
   void setup();
   using RingEntry = detail_confidence::MotionRing::Joint;
   /// This frame's time, as the cues see it (frame_time).
@@ -984,7 +986,7 @@ void JointConfidence<Limits>::frozen_run(std::size_t ju, float step, double dt, 
     still_s_[ju] += static_cast<float>(dt);
   } else {
     still_s_[ju] = 0.f;
-    if (step > 1e-4f) {
+    if (step > kMovingStep_rad) {
       ever_moved_[ju] = true;
       any_moving = true;
     }
