@@ -863,7 +863,7 @@ PYBIND11_MODULE(posegraft, m) {
   POSEGRAFT_FIELD(match_separation_samples, "Database samples between two blended matches of one clip.");
   POSEGRAFT_FIELD(search_work_limit, "Work bound of the Eq. 1 search per frame; 0 = exact.");
   POSEGRAFT_FIELD(blend_softness, "How evenly the top_k matches are averaged.");
-  POSEGRAFT_FIELD(noisy_smoothing_s, "Time constant of a noisy joint's low-passed measurement; 0 = off.");
+  POSEGRAFT_FIELD(noisy_smoothing_s, "Longest time constant of a noisy joint's low-passed measurement, and the window of its noise and speed estimates; 0 = off.");
   POSEGRAFT_FIELD(noisy_history_weight, "Share of the stream's history in a noisy joint's estimate (0..1).");
   POSEGRAFT_FIELD(fade_back_speed_quantile,
                   "Quantile of each joint's speed in the database at which a joint trusted again closes on its measurement at least (0..1; 0 = crossfade_s alone).");
@@ -916,7 +916,7 @@ PYBIND11_MODULE(posegraft, m) {
   POSEGRAFT_FIELD(history_s, "Seconds of the stream's own history searched (0..3600; 0 = off).");
   POSEGRAFT_FIELD(fade_in_s, "Fade into a replacement, seconds (0..10).");
   POSEGRAFT_FIELD(crossfade_s, "Cross-fade back to the measurement, seconds (0..10).");
-  POSEGRAFT_FIELD(noisy_smoothing_s, "Time constant of a noisy joint's low-passed measurement, seconds (0..10; 0 = off).");
+  POSEGRAFT_FIELD(noisy_smoothing_s, "Longest time constant of a noisy joint's low-passed measurement and the window of its noise and speed estimates, seconds (0..10; 0 = off).");
   POSEGRAFT_FIELD(range_of_motion, "Which joints the range-of-motion cue judges (RangeOfMotionTest).");
   POSEGRAFT_FIELD(undo_leg_swap, "Exchange swapped legs back.");
   POSEGRAFT_FIELD(turn_flips_back, "Turn a roll flip back in place instead of taking the joint from the database.");

@@ -26,6 +26,7 @@ using namespace posegraft;
 namespace {
 
 using pipeline_pool::HeldOut;
+constexpr float kDeg = math::kPi / 180.f;
 
 HeldOut make_held_out(const std::string& clip) {
   HeldOut h = pipeline_pool::make_held_out(std::string(POSEGRAFT_SAMPLE_DATA_DIR) + "/cmu", clip);
@@ -196,6 +197,74 @@ TEST_CASE("A joint that is only noisy is replaced by its own low-passed measurem
                                       [](bool, const PipelineOutput&, const PipelineOutput&, const Frame&) {});
   WARN("jitter bursts: low-passed measurement alone " << h.other_mm << " mm, with the history " << h.default_mm << " mm");
   CHECK(h.default_mm < h.other_mm);
+}
+
+TEST_CASE("A noisy joint's low-pass follows its noise and speed: less lag on a fast limb than one time constant", "[pipeline]") {
+  // The forearm of a held-out clip shakes by +-12 degrees on alternate frames for 1 s,
+  // once where it moves fastest and once where it moves least. Reference: the first-order
+  // low-pass of the same measurements with the fixed time constant noisy_smoothing_s,
+  // computed here by brute force (what the pipeline did before the time constant followed
+  // the noise and the speed). On the fast limb the pipeline's estimate must lag less; on
+  // the still one it must still average the noise out.
+  HeldOut h = make_held_out("13_30");
+  const Skeleton& s = h.truth.skeleton;
+  const int j = s.index_of("rForeArm");
+  REQUIRE(j >= 0);
+  const auto ju = static_cast<std::size_t>(j);
+  const std::vector<Frame> clean = confidence_test::to_frames(h.truth);
+  const int n = static_cast<int>(clean.size()), burst = 30;
+  REQUIRE(n > 4 * burst);
+  // the 1-s windows (after the first second) where the forearm turns fastest and least
+  double fastest = -1.0, least = 1e9;
+  int fast_at = 0, still_at = 0;
+  for (int t0 = 30; t0 + burst < n; ++t0) {
+    double turned = 0.0;
+    for (int t = t0; t < t0 + burst; ++t)
+      turned += math::geodesic_angle(clean[static_cast<std::size_t>(t - 1)].pose.local_rotations[ju], clean[static_cast<std::size_t>(t)].pose.local_rotations[ju]);
+    if (turned > fastest) fastest = turned, fast_at = t0;
+    if (turned < least) least = turned, still_at = t0;
+  }
+  REQUIRE(fastest > 10.0 * least);
+  PipelineConfig config;  // the estimate alone: no history blended in
+  config.history_frames = 0;
+  config.noisy_history_weight = 0.f;
+  const float tau = config.noisy_smoothing_s;
+  REQUIRE(tau > 0.f);
+  for (const int at : {fast_at, still_at}) {
+    INFO((at == fast_at ? "fast" : "still") << " window from frame " << at << " (" << (at == fast_at ? fastest : least) / burst * 30.0
+                                            << " rad/s)");
+    std::vector<Frame> frames = clean;
+    const glm::vec3 axis = glm::normalize(glm::vec3(0.3f, 0.2f, 1.f));
+    for (int t = at; t < at + burst; ++t)
+      frames[static_cast<std::size_t>(t)].pose.local_rotations[ju] = math::normalize_or_identity(
+          frames[static_cast<std::size_t>(t)].pose.local_rotations[ju] * math::from_axis_angle(axis, (t % 2 ? 12.f : -12.f) * kDeg));
+    Pipeline<> p(h.database, h.limits, config);
+    glm::quat reference = frames[0].pose.local_rotations[ju];
+    double ours = 0.0, fixed = 0.0, raw = 0.0;
+    int counted = 0, noisy_since = -1;
+    for (int t = 0; t < n; ++t) {
+      const Frame& f = frames[static_cast<std::size_t>(t)];
+      const PipelineOutput& o = p.process(f);
+      if (t > 0) reference = math::slerp(reference, f.pose.local_rotations[ju], 1.f - std::exp(-static_cast<float>(f.time_s - frames[static_cast<std::size_t>(t - 1)].time_s) / tau));
+      if (!o.labels.noisy[ju]) continue;
+      if (noisy_since < 0) noisy_since = t;
+      if (t < noisy_since + 5 || t >= at + burst) continue;  // after the fade into the estimate (crossfade_s)
+      const glm::quat& truth = h.truth.frames[static_cast<std::size_t>(t)].local_rotations[ju];
+      ours += math::geodesic_angle(o.pose.local_rotations[ju], truth);
+      fixed += math::geodesic_angle(reference, truth);
+      raw += math::geodesic_angle(f.pose.local_rotations[ju], truth);
+      ++counted;
+    }
+    REQUIRE(counted >= 10);
+    WARN((at == fast_at ? "fast" : "still") << " forearm, " << counted << " noisy frames: raw " << raw / counted / kDeg << " deg, one time constant "
+                                            << fixed / counted / kDeg << ", the pipeline " << ours / counted / kDeg);
+    CHECK(ours < raw);
+    if (at == fast_at) {
+      CHECK(ours < 0.9 * fixed);
+    } else {
+      CHECK(ours < 0.5 * raw);
+    }
+  }
 }
 
 TEST_CASE("Swapped legs are exchanged back instead of replaced from the database", "[pipeline]") {

@@ -88,6 +88,16 @@ inline float geodesic_angle(const glm::quat& a, const glm::quat& b) noexcept {
 /// Rotation angle of q in [0, pi].
 inline float angle(const glm::quat& q) noexcept { return geodesic_angle(q, identity()); }
 
+/// Rotation vector (axis times angle in [0, pi], radians) of q: the logarithm map of the
+/// representative with w >= 0.
+inline glm::vec3 rotation_vector(const glm::quat& q_in) noexcept {
+  const glm::quat q = canonical(q_in);
+  const glm::vec3 v(q.x, q.y, q.z);
+  const float s = std::sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
+  if (s < 1e-9f) return 2.f * v;
+  return v * (2.f * std::atan2(s, q.w) / s);
+}
+
 /// Sign-invariant chordal distance: min(|a - b|, |a + b|) for unit quaternions,
 /// equal to 2 sin(theta / 4) where theta is the geodesic angle; it grows
 /// monotonically with theta, so nearest neighbours agree with the geodesic metric.

@@ -636,13 +636,7 @@ inline const char* to_string(Cue c) noexcept {
 }
 
 namespace detail_confidence {
-inline glm::vec3 rotation_vector(const glm::quat& q_in) noexcept {
-  const glm::quat q = math::canonical(q_in);
-  const glm::vec3 v(q.x, q.y, q.z);
-  const float s = std::sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
-  if (s < 1e-9f) return 2.f * v;
-  return v * (2.f * std::atan2(s, q.w) / s);
-}
+using math::rotation_vector;
 template <class L, class = void>
 struct has_hinge_bend : std::false_type {};
 template <class L>

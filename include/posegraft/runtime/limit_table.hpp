@@ -216,13 +216,7 @@ inline const char* to_string(LimitKind k) noexcept {
 
 namespace detail_limits {
 
-inline glm::vec3 rotation_vector(const glm::quat& q_in) noexcept {
-  const glm::quat q = math::canonical(q_in);
-  const glm::vec3 v(q.x, q.y, q.z);
-  const float s = glm::length(v);
-  if (s < 1e-9f) return 2.f * v;
-  return v * (2.f * std::atan2(s, q.w) / s);
-}
+using math::rotation_vector;
 
 inline glm::quat from_rotation_vector(const glm::vec3& w) noexcept {
   const float a = glm::length(w);

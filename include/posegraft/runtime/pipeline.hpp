@@ -153,10 +153,13 @@ struct PipelineConfig {
   /// repairs as the exact search does (docs/benchmarks.md, "The default frame budget").
   long long search_work_limit = 1000;
   /// A joint that is low only because it oscillates (ConfidenceLabels::noisy: a jitter
-  /// burst) is replaced by its own measurement low-passed with this time constant
-  /// (seconds; first order, over every valid frame) instead of the database's rotation:
-  /// noise around the motion averages out, while a database pose of other people does
-  /// not know this person's motion. 0 = off (the database, as for every other low joint).
+  /// burst) is replaced by its own measurement low-passed instead of the database's
+  /// rotation: noise around the motion averages out, while a database pose of other
+  /// people does not know this person's motion. First order, over every valid frame, with
+  /// the time constant that balances lag against noise for the joint's own noise and
+  /// speed (cube root of noise^2 dt / (4 speed^2)); this (seconds) is the window over which
+  /// both are estimated and the longest time constant. 0 = off (the database, as for every
+  /// other low joint).
   float noisy_smoothing_s = 0.1f;
   /// After a replacement, a joint trusted again closes the gap to its measurement at least
   /// as fast as this quantile of the joint's angular speed in the database's own motion
@@ -499,11 +502,18 @@ class Pipeline {
   // output: the labels then depend on the sensor stream alone, so a disturbance of
   // the output (a replacement, a fade) cannot feed back into later labels.
   Pose last_valid_;
-  // Per joint the low-passed measurement (PipelineConfig::noisy_smoothing_s).
+  // Per joint the low-passed measurement (PipelineConfig::noisy_smoothing_s), and what
+  // sets its time constant: the mean squared noise (rad^2, from the steps' changes) and
+  // speed (rad^2/s^2, from the measurement smoothed over the window), the last valid
+  // measurement and step.
   Pose smoothed_;
   std::array<bool, kMaxJoints> smoothed_valid_{};
-  // its time constant: noisy_smoothing_s; with 0 (no estimate) the fade's start still needs
-  // one, the default's (setup)
+  Pose window_smoothed_, last_measured_;
+  std::array<glm::vec3, kMaxJoints> last_step_{};
+  std::array<bool, kMaxJoints> has_step_{};
+  std::array<float, kMaxJoints> noise2_{}, speed2_{};
+  // the estimates' window and longest time constant: noisy_smoothing_s; with 0 (no
+  // estimate) the fade's start still needs one, the default's (setup)
   float smoothing_tau_s_ = PipelineConfig{}.noisy_smoothing_s;
   // PipelineConfig::undo_leg_swap: the legs (setup) and the exchanged pose with its FK.
   LegPair legs_;
@@ -622,6 +632,10 @@ void Pipeline<Components>::reset() noexcept {
   last_valid_ = Pose(joint_count_);
   smoothed_ = Pose(joint_count_);
   smoothed_valid_.fill(false);
+  window_smoothed_ = last_measured_ = Pose(joint_count_);
+  has_step_.fill(false);
+  noise2_.fill(0.f);
+  speed2_.fill(0.f);
   exchanged_ = Pose(joint_count_);
   for (LimbConvention& c : conventions_) {
     c.backward_s = c.forward_s = 0.0;
@@ -763,19 +777,50 @@ void Pipeline<Components>::sanitise(const Frame& frame) noexcept {
 
 template <class Components>
 void Pipeline<Components>::low_pass() noexcept {
-  // A noisy joint's estimate, and where its fade starts (flags_.seen_late).
-  const float tau = smoothing_tau_s_;
-  const double dt = have_previous_ ? std::clamp(clean_.time_s - last_time_s_, 0.0, 0.1) : 0.0;
-  const float a = 1.f - std::exp(-static_cast<float>(dt) / tau);
+  // A noisy joint's estimate, and where its fade starts (flags_.seen_late). A first-order
+  // low-pass with time constant tau lags a joint turning at speed v by v tau and leaves
+  // noise of mean square s2 (per frame) at s2 dt / (2 tau); their sum is least at
+  // tau^3 = s2 dt / (4 v^2). s2: a sixth of the squared change of the step (white noise's
+  // second difference has six times its variance); v^2: the speed of the measurement
+  // smoothed over the window T, less what that smoothing leaves of the noise
+  // (a^2 s2 2 / (2 - a) / dt^2). tau is at most T.
+  const float window = smoothing_tau_s_;
+  const float dt = have_previous_ ? static_cast<float>(std::clamp(clean_.time_s - last_time_s_, 0.0, 0.1)) : 0.f;
+  const float a_window = 1.f - std::exp(-dt / window);
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     glm::quat& m = smoothed_.local_rotations[ju];
+    const glm::quat& x = clean_.pose.local_rotations[ju];
     if (!flags_.valid[ju]) {
       smoothed_valid_[ju] = false;
-    } else {
-      m = smoothed_valid_[ju] ? math::slerp(m, clean_.pose.local_rotations[ju], a) : clean_.pose.local_rotations[ju];
-      smoothed_valid_[ju] = true;
+      continue;
     }
+    if (!smoothed_valid_[ju]) {  // (re)start at the measurement
+      m = window_smoothed_.local_rotations[ju] = last_measured_.local_rotations[ju] = x;
+      smoothed_valid_[ju] = true;
+      has_step_[ju] = false;
+      noise2_[ju] = speed2_[ju] = 0.f;
+      continue;
+    }
+    if (!(dt > 0.f)) continue;  // a repeated time stamp: nothing to filter over
+    const glm::vec3 step = math::rotation_vector(glm::conjugate(last_measured_.local_rotations[ju]) * x);
+    if (has_step_[ju]) {
+      const glm::vec3 change = step - last_step_[ju];
+      noise2_[ju] += a_window * (glm::dot(change, change) / 6.f - noise2_[ju]);
+    }
+    last_step_[ju] = step;
+    has_step_[ju] = true;
+    last_measured_.local_rotations[ju] = x;
+    glm::quat& w = window_smoothed_.local_rotations[ju];
+    const glm::quat w_next = math::slerp(w, x, a_window);
+    const float speed = math::geodesic_angle(w, w_next) / dt;
+    w = w_next;
+    speed2_[ju] += a_window * (speed * speed - speed2_[ju]);
+    const float noise_speed2 = noise2_[ju] * a_window * a_window * 2.f / (2.f - a_window) / (dt * dt);
+    const float v2 = std::max(0.f, speed2_[ju] - noise_speed2);
+    const float balance = noise2_[ju] * dt;
+    const float tau = balance < 4.f * v2 * window * window * window ? std::cbrt(balance / (4.f * v2)) : window;
+    m = math::slerp(m, x, tau > 0.f ? 1.f - std::exp(-dt / tau) : 1.f);
   }
 }
 

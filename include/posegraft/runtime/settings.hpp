@@ -68,9 +68,10 @@ struct Settings {
   /// (PipelineConfig::fade_back_speed_quantile).
   float crossfade_s = 0.15f;
   /// A joint low only because it oscillates (a jitter burst) shows its own measurement
-  /// low-passed with this time constant (s, 0..10; 0 = off: from the database like any
-  /// low joint). Noise averages out; a database pose of other people does not know this
-  /// person's motion.
+  /// low-passed, with the time constant that balances lag against its noise at its speed;
+  /// this (s, 0..10) is the window over which noise and speed are estimated and the
+  /// longest time constant (0 = off: from the database like any low joint). Noise averages
+  /// out; a database pose of other people does not know this person's motion.
   float noisy_smoothing_s = 0.1f;
   /// Which joints the range-of-motion cue judges. Off elsewhere by default: clean joints
   /// of people the database does not hold leave limits learned from others more often
