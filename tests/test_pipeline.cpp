@@ -211,6 +211,9 @@ TEST_CASE("A noisy joint's low-pass follows its noise and speed: less lag on a f
   const int j = s.index_of("rForeArm");
   REQUIRE(j >= 0);
   const auto ju = static_cast<std::size_t>(j);
+  const int hand = s.index_of("rHand");  // not shaken; low only under the forearm
+  REQUIRE(hand >= 0);
+  const auto hu = static_cast<std::size_t>(hand);
   const std::vector<Frame> clean = confidence_test::to_frames(h.truth);
   const int n = static_cast<int>(clean.size()), burst = 30;
   REQUIRE(n > 4 * burst);
@@ -240,8 +243,8 @@ TEST_CASE("A noisy joint's low-pass follows its noise and speed: less lag on a f
           frames[static_cast<std::size_t>(t)].pose.local_rotations[ju] * math::from_axis_angle(axis, (t % 2 ? 12.f : -12.f) * kDeg));
     Pipeline<> p(h.database, h.limits, config);
     glm::quat reference = frames[0].pose.local_rotations[ju];
-    double ours = 0.0, fixed = 0.0, raw = 0.0;
-    int counted = 0, noisy_since = -1;
+    double ours = 0.0, fixed = 0.0, raw = 0.0, hand_moved = 0.0;
+    int counted = 0, noisy_since = -1, hand_under = 0;
     for (int t = 0; t < n; ++t) {
       const Frame& f = frames[static_cast<std::size_t>(t)];
       const PipelineOutput& o = p.process(f);
@@ -250,6 +253,10 @@ TEST_CASE("A noisy joint's low-pass follows its noise and speed: less lag on a f
       if (noisy_since < 0) noisy_since = t;
       if (t < noisy_since + 5 || t >= at + burst) continue;  // after the fade into the estimate (crossfade_s)
       const glm::quat& truth = h.truth.frames[static_cast<std::size_t>(t)].local_rotations[ju];
+      if (o.labels.label[hu] == Label::low && o.labels.decided_by[hu] == Cue::hierarchy) {
+        hand_moved += math::geodesic_angle(o.pose.local_rotations[hu], f.pose.local_rotations[hu]);
+        ++hand_under;
+      }
       ours += math::geodesic_angle(o.pose.local_rotations[ju], truth);
       fixed += math::geodesic_angle(reference, truth);
       raw += math::geodesic_angle(f.pose.local_rotations[ju], truth);
@@ -259,6 +266,11 @@ TEST_CASE("A noisy joint's low-pass follows its noise and speed: less lag on a f
     WARN((at == fast_at ? "fast" : "still") << " forearm, " << counted << " noisy frames: raw " << raw / counted / kDeg << " deg, one time constant "
                                             << fixed / counted / kDeg << ", the pipeline " << ours / counted / kDeg);
     CHECK(ours < raw);
+    // the hand below, low only under the forearm, keeps (nearly) its measurement: its own
+    // low-pass, not a database hand
+    REQUIRE(hand_under >= 10);
+    WARN("hand under the noisy forearm: " << hand_moved / hand_under / kDeg << " deg from its measurement");
+    CHECK(hand_moved / hand_under < 1.0 * kDeg);
     if (at == fast_at) {
       CHECK(ours < 0.9 * fixed);
     } else {

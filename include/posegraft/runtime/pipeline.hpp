@@ -843,7 +843,9 @@ void Pipeline<Components>::own_estimates() noexcept {
   flags_.trust_measured.fill(false);
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
-    if (config().noisy_smoothing_s > 0.f && smoothed_valid_[ju] && out_.labels.noisy[ju]) {
+    // a noisy joint, and a joint low only under one: its own low-pass passes it nearly as
+    // measured unless it shakes too
+    if (config().noisy_smoothing_s > 0.f && smoothed_valid_[ju] && (out_.labels.noisy[ju] || low_under(j, flags_.smoothed_own))) {
       flags_.own[ju] = flags_.smoothed_own[ju] = true;
       query_input_.local_rotations[ju] = smoothed_.local_rotations[ju];
     }
