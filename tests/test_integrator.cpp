@@ -463,6 +463,47 @@ TEST_CASE("IntegratorInput::fade_in_fast: a replacement as current as the measur
   }
 }
 
+TEST_CASE("IntegratorInput::fade_in_fast: the fade into an own estimate moves with it from the first frame", "[integrator]") {
+  // An elbow turning 0.1 rad per frame is trusted, then replaced by an estimate that goes
+  // on exactly as it turned (a flip turned back, say). What fades out is the offset between
+  // the held value and the estimate on the first frame (one frame of motion), so the shown
+  // rotation never falls further behind the estimate than that. A fade from the held value
+  // kept still would lag by the motion since the flag: 0.11 rad on the second frame.
+  Setup s;
+  Integrator<> integrator(s.skeleton, nullptr, nullptr, timed(0.15f, 0.5f, 0.f));
+  const FastAndSlow elbows(s.skeleton);
+  const std::size_t fast = elbows.fast;
+  Pose measured(s.skeleton.joint_count());
+  Pose candidate(s.skeleton.joint_count());
+  const Pose* candidates[] = {&candidate};
+  std::array<float, kMaxJoints> weight{};
+  Pose out;
+  const float step = 0.1f;
+  float last_lag = step;
+  int fading = 0;
+  for (int f = 0; f < 20; ++f) {
+    const glm::quat turned = math::from_axis_angle(glm::vec3(1, 0, 0), step * static_cast<float>(f));
+    s.replace[fast] = f >= 10;
+    measured.local_rotations[fast] = f >= 10 ? math::from_axis_angle(glm::vec3(0, 1, 0), 2.5f) : turned;  // wrong once flagged
+    candidate.local_rotations[fast] = turned;
+    IntegratorInput in = s.input(measured, candidates);
+    in.fade_in_fast = &elbows.fast_fade;
+    integrator.integrate(in, out, weight);
+    if (f < 10) {
+      REQUIRE(weight[fast] == 0.f);
+      continue;
+    }
+    INFO("frame " << f << ", weight " << weight[fast]);
+    const float lag = math::geodesic_angle(out.local_rotations[fast], turned);
+    CHECK(lag <= last_lag + 1e-4f);
+    CHECK(lag == Approx((1.f - weight[fast]) * step).margin(2e-3));
+    last_lag = lag;
+    if (weight[fast] < 1.f) ++fading;
+  }
+  CHECK(fading == 4);  // the fade itself still takes crossfade_s: 0.15 s = 4.5 frames
+  CHECK(last_lag < 1e-4f);
+}
+
 TEST_CASE("IntegratorInput::doubtful: a replaced joint fades from its live measurement, not the held value", "[integrator]") {
   // An elbow swinging fast (the continuity cue's speed test flags it, the measurement is
   // right): doubtful, the output follows the measurement within the fade's share; not

@@ -19,6 +19,11 @@
 //     measurement went wrong (low, not missing) therefore fades in from its last
 //     good value, never from the corrupt measurement: showing 0.15 s of a leg swap
 //     or a jitter burst half-blended would defeat the repair.
+//     A replacement as current as the measurement (fade_in_fast) fades in from the
+//     held value carried along by the replacement's own motion since the fade began:
+//     the offset between the two at the first frame, not the held value, is what fades
+//     out, so the shown rotation moves with the estimate from the first frame instead
+//     of lagging behind it for crossfade_s.
 //     The fade INTO a replacement (fade_in_s, default 0.5 s) is longer than the fade
 //     back (crossfade_s, 0.15 s): the held value is the better guess for a short
 //     while (its error grows with the time since it was measured) and the database
@@ -171,6 +176,8 @@ class Integrator {
   std::array<glm::quat, kMaxJoints> filtered_{};   // smoothed replacement per joint
   std::array<glm::quat, kMaxJoints> held_{};       // last valid source rotation per joint
   std::array<bool, kMaxJoints> was_trusted_{};     // trusted(in, j) in the previous frame
+  std::array<bool, kMaxJoints> carried_{};         // fading into an own estimate: source = estimate * offset_
+  std::array<glm::quat, kMaxJoints> offset_{};     // conj(estimate) * held at that fade's first frame
   glm::vec3 held_root_m{0.f};
   float alpha_ = 1.f;                              // filter coefficient of this frame
   mutable GlobalPose fk_scratch_;
@@ -197,6 +204,8 @@ void Integrator<Limits, Body>::reset() noexcept {
   filtered_.fill(math::identity());
   held_.fill(math::identity());
   was_trusted_.fill(false);
+  carried_.fill(false);
+  offset_.fill(math::identity());
   held_root_m = glm::vec3(0.f);
 }
 
@@ -207,7 +216,9 @@ void Integrator<Limits, Body>::compose(const IntegratorInput& in, const Pose* ca
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     const float w = weight_[ju];
-    const glm::quat& source = from_measurement(in, ju) ? measured.local_rotations[ju] : held_[ju];
+    glm::quat source = from_measurement(in, ju) ? measured.local_rotations[ju] : held_[ju];
+    if (candidate && carried_[ju] && !from_measurement(in, ju))
+      source = math::normalize_or_identity(candidate->local_rotations[ju] * offset_[ju]);
     if (w <= 0.f) {
       out.local_rotations[ju] = source;  // pass-through, bit-identical
       continue;
@@ -262,6 +273,13 @@ int Integrator<Limits, Body>::integrate(const IntegratorInput& in, Pose& out,
       held_[ju] = in.onset_rotations->local_rotations[ju];
     const float target = (*in.replace)[ju] ? 1.f : 0.f;
     float& w = weight_[ju];
+    // a fade into an own estimate carries the held value along with the estimate
+    if (!current(in, ju) || !(*in.replace)[ju] || in.candidate_count <= 0) {
+      carried_[ju] = false;
+    } else if (started_ && w <= 0.f) {
+      offset_[ju] = glm::conjugate(in.candidates[0]->local_rotations[ju]) * held_[ju];
+      carried_[ju] = true;
+    }
     if (!started_) {
       w = target;
     } else if (w < target) {
