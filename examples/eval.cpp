@@ -1095,9 +1095,11 @@ void run_loso(const Options& o, const Context& cx, const std::vector<Clip>& clip
             std::string flagged, replaced, corrupted;
             for (int j = 0; j < s.joint_count(); ++j) {
               const auto ju = static_cast<std::size_t>(j);
+              // "~" shaking (ConfidenceLabels::noisy), "!" moving abruptly; "*" its own estimate shown
               if (out->labels.evaluated[ju] && out->labels.label[ju] != Label::confident)
-                flagged += s.joint_name(j) + ":" + to_string(out->labels.decided_by[ju]) + " ";
-              if (out->replaced[ju] && out->labels.evaluated[ju]) replaced += s.joint_name(j) + " ";
+                flagged += s.joint_name(j) + ":" + to_string(out->labels.decided_by[ju]) + (out->labels.noisy[ju] ? "~" : "") +
+                           (out->labels.abrupt[ju] ? "!" : "") + " ";
+              if (out->replaced[ju] && out->labels.evaluated[ju]) replaced += s.joint_name(j) + (out->own_estimate[ju] ? "*" : "") + " ";
               if (input.corrupted[t][ju]) corrupted += s.joint_name(j) + " ";
             }
             char head[160];
