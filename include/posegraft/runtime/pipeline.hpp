@@ -791,7 +791,8 @@ void Pipeline<Components>::low_pass() noexcept {
     const auto ju = static_cast<std::size_t>(j);
     glm::quat& m = smoothed_.local_rotations[ju];
     const glm::quat& x = clean_.pose.local_rotations[ju];
-    if (!flags_.valid[ju]) {
+    // a joint the cues do not evaluate (no data: a CMU finger) is never noisy nor low under one
+    if (!flags_.valid[ju] || !out_.labels.evaluated[ju]) {
       smoothed_valid_[ju] = false;
       continue;
     }
@@ -812,9 +813,8 @@ void Pipeline<Components>::low_pass() noexcept {
     has_step_[ju] = true;
     last_measured_.local_rotations[ju] = x;
     glm::quat& w = window_smoothed_.local_rotations[ju];
-    const glm::quat w_next = math::slerp(w, x, a_window);
-    const float speed = math::geodesic_angle(w, w_next) / dt;
-    w = w_next;
+    const float speed = a_window * math::geodesic_angle(w, x) / dt;  // slerp moves a_window of the angle
+    w = math::slerp(w, x, a_window);
     speed2_[ju] += a_window * (speed * speed - speed2_[ju]);
     const float noise_speed2 = noise2_[ju] * a_window * a_window * 2.f / (2.f - a_window) / (dt * dt);
     const float v2 = std::max(0.f, speed2_[ju] - noise_speed2);
