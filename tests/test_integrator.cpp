@@ -504,6 +504,45 @@ TEST_CASE("IntegratorInput::fade_in_fast: the fade into an own estimate moves wi
   CHECK(last_lag < 1e-4f);
 }
 
+TEST_CASE("IntegratorInput::fade_in_fast: an offset no larger than the joint's own motion closes at its speed", "[integrator]") {
+  // As the fade back: the carried offset closes at least at fade_back_speed_rad_s. An elbow
+  // turning 0.1 rad per frame (3 rad/s at 30 fps) with a speed of 4.5 rad/s: its one-frame
+  // offset is gone on the first frame, so the output is the estimate at once; with a speed of
+  // 1.5 rad/s it takes two frames (0.05 rad per frame), not crossfade_s.
+  Setup s;
+  const float step = 0.1f;
+  for (const float speed : {4.5f, 1.5f}) {
+    INFO("speed " << speed);
+    IntegratorConfig config = timed(0.15f, 0.5f, 0.f);
+    const FastAndSlow elbows(s.skeleton);
+    const std::size_t fast = elbows.fast;
+    config.fade_back_speed_rad_s[fast] = speed;
+    Integrator<> integrator(s.skeleton, nullptr, nullptr, config);
+    Pose measured(s.skeleton.joint_count());
+    Pose candidate(s.skeleton.joint_count());
+    const Pose* candidates[] = {&candidate};
+    std::array<float, kMaxJoints> weight{};
+    Pose out;
+    s.replace.fill(false);
+    for (int f = 0; f < 14; ++f) {
+      const glm::quat turned = math::from_axis_angle(glm::vec3(1, 0, 0), step * static_cast<float>(f));
+      s.replace[fast] = f >= 10;
+      measured.local_rotations[fast] = f >= 10 ? math::from_axis_angle(glm::vec3(0, 1, 0), 2.5f) : turned;
+      candidate.local_rotations[fast] = turned;
+      IntegratorInput in = s.input(measured, candidates);
+      in.fade_in_fast = &elbows.fast_fade;
+      integrator.integrate(in, out, weight);
+      if (f < 10) continue;
+      INFO("frame " << f);
+      const float lag = math::geodesic_angle(out.local_rotations[fast], turned);
+      const int into = f - 9;  // frames of the fade, this one included
+      const float expected = std::max(0.f, step - speed * static_cast<float>(1.0 / 30.0) * static_cast<float>(into));
+      CHECK(lag == Approx(expected).margin(2e-3));
+    }
+    CHECK(weight[fast] == 1.f);
+  }
+}
+
 TEST_CASE("IntegratorInput::doubtful: a replaced joint fades from its live measurement, not the held value", "[integrator]") {
   // An elbow swinging fast (the continuity cue's speed test flags it, the measurement is
   // right): doubtful, the output follows the measurement within the fade's share; not

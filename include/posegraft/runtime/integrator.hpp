@@ -23,7 +23,8 @@
 //     held value carried along by the replacement's own motion since the fade began:
 //     the offset between the two at the first frame, not the held value, is what fades
 //     out, so the shown rotation moves with the estimate from the first frame instead
-//     of lagging behind it for crossfade_s.
+//     of lagging behind it for crossfade_s; like the fade back, that offset closes at
+//     least at fade_back_speed_rad_s.
 //     The fade INTO a replacement (fade_in_s, default 0.5 s) is longer than the fade
 //     back (crossfade_s, 0.15 s): the held value is the better guess for a short
 //     while (its error grows with the time since it was measured) and the database
@@ -78,7 +79,8 @@ struct IntegratorConfig {
   /// trusted measurement during that cross-fade: the weight falls by the larger of
   /// dt / crossfade_s and speed x dt / gap, gap the angle between the measurement and
   /// the replacement being faded out (the shown rotation is slerp(measurement,
-  /// replacement, w), w x gap from the measurement). 0 = over crossfade_s alone. The
+  /// replacement, w), w x gap from the measurement). 0 = over crossfade_s alone. The same
+  /// speed closes the offset carried into an own estimate (IntegratorInput::fade_in_fast). The
   /// Pipeline fills it from the database's own motion (PipelineConfig::fade_back_speed_quantile).
   std::array<float, kMaxJoints> fade_back_speed_rad_s{};
   /// Duration of the fade from the joint's last trusted rotation (held) into the
@@ -283,7 +285,14 @@ int Integrator<Limits, Body>::integrate(const IntegratorInput& in, Pose& out,
     if (!started_) {
       w = target;
     } else if (w < target) {
-      w = std::min(target, w + (current(in, ju) ? step_out : step_in));
+      float step = current(in, ju) ? step_out : step_in;
+      // the carried offset closes at least at the joint's own speed, as the fade back does
+      const float speed = config_.fade_back_speed_rad_s[ju];
+      if (carried_[ju] && speed > 0.f) {
+        const float gap = math::angle(offset_[ju]);
+        step = gap > 0.f ? std::max(step, speed * dt / gap) : 1.f;
+      }
+      w = std::min(target, w + step);
     } else if (w > target) {
       float step = step_out;
       const float speed = config_.fade_back_speed_rad_s[ju];

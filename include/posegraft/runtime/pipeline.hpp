@@ -166,8 +166,9 @@ struct PipelineConfig {
   /// (PoseDatabase::joint_speed_quantiles over confidence.continuity_baseline_s; it fills
   /// IntegratorConfig::fade_back_speed_rad_s, not crossfade_s, which stays the longest
   /// fade back): a correction no faster than people move that joint shows as motion,
-  /// while a replacement that no longer applies is not shown longer than that takes.
-  /// 0.99: a speed the joint reaches in 1 % of the database's frames. 0 = the
+  /// while a replacement that no longer applies is not shown longer than that takes. The
+  /// same speed closes the offset between a joint's own estimate and its held value when
+  /// the estimate takes over. 0.99: a speed the joint reaches in 1 % of the database's frames. 0 = the
   /// integrator's own fade_back_speed_rad_s as given (zeros: crossfade_s alone).
   /// Measured in docs/pipeline.md, "Fading back at the joint's speed".
   float fade_back_speed_quantile = 0.99f;
