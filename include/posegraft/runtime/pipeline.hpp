@@ -172,10 +172,12 @@ struct PipelineConfig {
   /// integrator's own fade_back_speed_rad_s as given (zeros: crossfade_s alone).
   /// Measured in docs/pipeline.md, "Fading back at the joint's speed".
   float fade_back_speed_quantile = 0.99f;
-  /// Share of the stream's history in a noisy joint's estimate: the low-passed measurement
-  /// slerped this far towards the rotation of the best history frame (history_frames),
-  /// two estimates of the same rotation with independent errors, trusted equally (measured
-  /// in docs/pipeline.md, "Noisy joints"). 0 = the low-passed measurement alone.
+  /// Largest share of the stream's history in a noisy joint's estimate: the low-passed
+  /// measurement is slerped towards the rotation of the history's answer (history_frames)
+  /// by the inverse-variance share e_lp / (e_lp + e_h), at most this; e_lp is the low-pass's
+  /// expected squared error (its lag and the noise it leaves), e_h the history's mean squared
+  /// angle from the measured confident joints (measured in docs/pipeline.md, "Noisy joints").
+  /// 0 = the low-passed measurement alone.
   float noisy_history_weight = 0.5f;
   /// When both thighs are low, also try the legs with their labels exchanged
   /// (exchange_legs: what a tracker that swapped the legs did, undone). The exchanged
@@ -262,7 +264,7 @@ struct PipelineOutput {
   bool legs_exchanged = false;
   /// (Part of) this frame's replacement came from the stream's own history, not the
   /// database (PipelineConfig::history_frames: the joints left for the database, and the
-  /// noisy joints' share noisy_history_weight); matches[] still lists the database's matches.
+  /// noisy joints' share, at most noisy_history_weight); matches[] still lists the database's matches.
   bool from_history = false;
 };
 
@@ -513,6 +515,7 @@ class Pipeline {
   std::array<glm::vec3, kMaxJoints> last_step_{};
   std::array<bool, kMaxJoints> has_step_{};
   std::array<float, kMaxJoints> noise2_{}, speed2_{};
+  std::array<float, kMaxJoints> low_pass_error2_{};  // the low-pass's expected squared error, rad^2
   // the estimates' window and longest time constant: noisy_smoothing_s; with 0 (no
   // estimate) the fade's start still needs one, the default's (setup)
   float smoothing_tau_s_ = PipelineConfig{}.noisy_smoothing_s;
@@ -637,6 +640,7 @@ void Pipeline<Components>::reset() noexcept {
   has_step_.fill(false);
   noise2_.fill(0.f);
   speed2_.fill(0.f);
+  low_pass_error2_.fill(0.f);
   exchanged_ = Pose(joint_count_);
   for (LimbConvention& c : conventions_) {
     c.backward_s = c.forward_s = 0.0;
@@ -822,6 +826,7 @@ void Pipeline<Components>::low_pass() noexcept {
     const float balance = noise2_[ju] * dt;
     const float tau = balance < 4.f * v2 * window * window * window ? std::cbrt(balance / (4.f * v2)) : window;
     m = math::slerp(m, x, tau > 0.f ? 1.f - std::exp(-dt / tau) : 1.f);
+    low_pass_error2_[ju] = tau > 0.f ? v2 * tau * tau + balance / (2.f * tau) : noise2_[ju];
   }
 }
 
@@ -1015,17 +1020,31 @@ bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
   // The history's frame is used only when it matches the trusted joints more closely than
   // the database's best sample (when the database was searched).
   if (have_database_match && !(cost < history_.cost(stream_row(result_.matches[0].sample)))) return false;
-  const float share = config().noisy_history_weight;
   Pose& candidate = candidates_[0];
   blend_history(slots.data(), costs.data(), taken);
   const glm::quat* q = history_blend_.local_rotations.data();
+  // how far the history's answer is from this frame where it can be checked: the mean
+  // squared angle over the confident joints
+  float history_error2 = 0.f;
+  int checked = 0;
+  for (int j = 1; j < joint_count_; ++j) {
+    const auto ju = static_cast<std::size_t>(j);
+    if (flags_.replace[ju] || !trusted.test(ju) || !out_.labels.evaluated[ju]) continue;
+    const float a = math::geodesic_angle(clean_.pose.local_rotations[ju], q[j]);
+    history_error2 += a * a;
+    ++checked;
+  }
+  if (checked > 0) history_error2 /= static_cast<float>(checked);
   const Pose& facing = have_previous_ ? previous_output_ : clean_.pose;
   bool used = false;
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     if (!flags_.replace[ju] || !trusted.test(ju)) continue;
     const glm::quat h = j == 0 ? shown_root(q[0], facing) : q[j];
-    if (flags_.smoothed_own[ju] && share > 0.f) {  // a noisy joint: its low-passed value towards the history's
+    if (flags_.smoothed_own[ju] && config().noisy_history_weight > 0.f) {
+      // a noisy joint: its low-passed value towards the history's, by their errors' inverse variances
+      const float e = low_pass_error2_[ju];
+      const float share = e + history_error2 > 0.f ? std::min(config().noisy_history_weight, e / (e + history_error2)) : 0.f;
       candidate.local_rotations[ju] = math::slerp(candidate.local_rotations[ju], h, share);
       used = true;
       continue;
