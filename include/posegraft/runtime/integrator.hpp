@@ -218,9 +218,10 @@ void Integrator<Limits, Body>::compose(const IntegratorInput& in, const Pose* ca
   for (int j = 0; j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     const float w = weight_[ju];
-    glm::quat source = from_measurement(in, ju) ? measured.local_rotations[ju] : held_[ju];
-    if (candidate && carried_[ju] && !from_measurement(in, ju))
-      source = math::normalize_or_identity(candidate->local_rotations[ju] * offset_[ju]);
+    // a fade into an own estimate starts from the held value carried along with it
+    const glm::quat source = from_measurement(in, ju)      ? measured.local_rotations[ju]
+                             : candidate && carried_[ju] ? math::normalize_or_identity(candidate->local_rotations[ju] * offset_[ju])
+                                                         : held_[ju];
     if (w <= 0.f) {
       out.local_rotations[ju] = source;  // pass-through, bit-identical
       continue;

@@ -168,8 +168,8 @@ struct PipelineConfig {
   /// fade back): a correction no faster than people move that joint shows as motion,
   /// while a replacement that no longer applies is not shown longer than that takes. The
   /// same speed closes the offset between a joint's own estimate and its held value when
-  /// the estimate takes over. 0.99: a speed the joint reaches in 1 % of the database's frames. 0 = the
-  /// integrator's own fade_back_speed_rad_s as given (zeros: crossfade_s alone).
+  /// the estimate takes over. 0.99: a speed the joint reaches in 1 % of the database's
+  /// frames. 0 = the integrator's own fade_back_speed_rad_s as given (zeros: crossfade_s alone).
   /// Measured in docs/pipeline.md, "Fading back at the joint's speed".
   float fade_back_speed_quantile = 0.99f;
   /// Largest share of the stream's history in a noisy joint's estimate: the low-passed
@@ -1023,11 +1023,13 @@ bool Pipeline<Components>::take_history(bool have_database_match) noexcept {
   Pose& candidate = candidates_[0];
   blend_history(slots.data(), costs.data(), taken);
   const glm::quat* q = history_blend_.local_rotations.data();
-  // how far the history's answer is from this frame where it can be checked: the mean
-  // squared angle over the confident joints
+  // how far the history's answer is from this frame where it can be checked (the mean
+  // squared angle over the confident joints), needed only when a noisy joint leans on it
+  bool noisy = false;
+  for (int j = 0; j < joint_count_ && !noisy; ++j) noisy = flags_.smoothed_own[static_cast<std::size_t>(j)];
   float history_error2 = 0.f;
   int checked = 0;
-  for (int j = 1; j < joint_count_; ++j) {
+  for (int j = 1; noisy && j < joint_count_; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     if (flags_.replace[ju] || !trusted.test(ju) || !out_.labels.evaluated[ju]) continue;
     const float a = math::geodesic_angle(clean_.pose.local_rotations[ju], q[j]);
